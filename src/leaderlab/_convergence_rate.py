@@ -1,0 +1,148 @@
+"""The convergence rate lambda_min(L_FF), by dense LAPACK, shift-invert Lanczos or AMG-LOBPCG."""
+
+import numpy as np
+import scipy.linalg as la
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ._errors import LeaderlabError
+from ._grounded_laplacian import _check_network, _leaderless, followers_of
+from ._validation import check_leaders
+
+__all__ = ["convergence_rate", "RATE_METHODS"]
+
+RATE_METHODS = ("auto", "dense", "sparse", "shift-invert", "lobpcg")
+
+# "auto" switches from dense LAPACK to sparse solvers above this many followers, and from
+# shift-invert (a sparse LU) to LOBPCG with an AMG preconditioner above SHIFT_INVERT_MAX
+# (measured in BENCHMARKS.md: LU fill-in grows faster than AMG's cost on 2-D geometric graphs).
+DENSE_MAX = 1000
+SHIFT_INVERT_MAX = 5_000
+
+
+def convergence_rate(net, leaders, *, method="auto", tol=1e-12):
+    """Convergence rate of the followers: the smallest eigenvalue of the grounded Laplacian.
+
+    Parameters
+    ----------
+    net : Network
+    leaders : sequence of int
+        Leader ids: unique, in 0..n-1, at least one and fewer than n.
+    method : {"auto", "dense", "sparse", "shift-invert", "lobpcg"}
+        "dense": LAPACK ``syevx`` for the smallest eigenvalue only. "shift-invert": Lanczos
+        (ARPACK) on ``L_FF^{-1}`` from a sparse LU. "lobpcg": LOBPCG preconditioned by a
+        smoothed-aggregation AMG V-cycle (pyamg). "sparse": whichever of the two sparse methods
+        suits the size. "auto": dense up to 1000 followers, sparse above.
+    tol : float
+        Relative accuracy asked of the sparse solvers. The result agrees with dense LAPACK to
+        about ``1e-9`` relative or better.
+
+    Returns
+    -------
+    float
+        ``lambda_min(L_FF)`` in 1/s (weights are gains in 1/s); the error of the ideal dynamics
+        decays like ``exp(-rate * t)``.
+
+    Notes
+    -----
+    The rate is exactly ``0.0`` when some connected component of the followers has no edge to a
+    leader: those followers never feel the leaders. This is decided by graph connectivity (a
+    traversal from the leaders), not by comparing a computed eigenvalue with a threshold, so a
+    returned positive rate always means every follower converges.
+
+    Examples
+    --------
+    >>> from leaderlab import star_network
+    >>> round(convergence_rate(star_network(5), [0]), 12)
+    1.0
+    >>> from leaderlab import Network
+    >>> two_pairs = Network.from_adjacency([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1], [0, 0, 1, 0]])
+    >>> convergence_rate(two_pairs, [0])  # nodes 2 and 3 never feel the leader
+    0.0
+    """
+    net = _check_network(net)
+    leaders = check_leaders(leaders, net.n)
+    if method not in RATE_METHODS:
+        raise LeaderlabError(f"method == {method!r}, must be one of {', '.join(RATE_METHODS)}")
+    followers = followers_of(net.n, leaders)
+    if _leaderless(net, leaders, followers).any():
+        return 0.0
+    nf = followers.size
+    if method == "auto":
+        method = "dense" if nf <= DENSE_MAX else "sparse"
+    if method == "sparse":
+        method = "shift-invert" if nf <= SHIFT_INVERT_MAX else "lobpcg"
+    if method == "dense":
+        return _dense_rate(net, followers)
+    l_ff = sp.csr_array(net.laplacian[followers][:, followers])
+    if nf == 1:
+        return float(l_ff.toarray()[0, 0])
+    if method == "shift-invert":
+        return _shift_invert_rate(l_ff, tol)
+    return _lobpcg_rate(l_ff, tol)
+
+
+def smallest_eigenvalue_dense(a):
+    """Smallest eigenvalue of a dense symmetric matrix (LAPACK syevx, only that one)."""
+    if a.shape[0] == 1:
+        return float(a[0, 0])
+    return float(
+        la.eigh(a, eigvals_only=True, subset_by_index=[0, 0], driver="evx", check_finite=False)[0]
+    )
+
+
+def _dense_rate(net, followers):
+    lap = net.laplacian
+    if net.n <= 4 * DENSE_MAX:
+        dense = _dense_laplacian(net)
+        a = dense[np.ix_(followers, followers)]
+    else:
+        a = lap[followers][:, followers].toarray()
+    return smallest_eigenvalue_dense(a)
+
+
+def _dense_laplacian(net):
+    # Cached on the instance so that repeated rate calls (selection methods score thousands of
+    # leader sets on one network) do not rebuild it; Network.__setattr__ lets cached values in.
+    cached = net.__dict__.get("_dense_laplacian_cache")
+    if cached is None:
+        cached = net.laplacian.toarray()
+        cached.flags.writeable = False
+        net.__dict__["_dense_laplacian_cache"] = cached
+    return cached
+
+
+def _shift_invert_rate(l_ff, tol):
+    lu = spla.splu(sp.csc_array(l_ff), permc_spec="MMD_AT_PLUS_A")
+    nf = l_ff.shape[0]
+    op = spla.LinearOperator((nf, nf), matvec=lu.solve, dtype=np.float64)
+    # Deterministic start vector: the same input gives the same float output every time.
+    v0 = np.random.default_rng(0).standard_normal(nf)
+    mu = spla.eigsh(op, k=1, which="LM", v0=v0, tol=tol, return_eigenvectors=False)
+    return float(1.0 / mu[0])
+
+
+def _lobpcg_rate(l_ff, tol):
+    import pyamg
+
+    nf = l_ff.shape[0]
+    ml = pyamg.smoothed_aggregation_solver(l_ff, symmetry="hermitian", max_coarse=500)
+    m = ml.aspreconditioner(cycle="V")
+    block = 4
+    x = np.random.default_rng(0).standard_normal((nf, block))
+    diag = l_ff.diagonal()
+    scale = float(diag.max())
+    vals, vecs = None, x
+    # Residual tolerance relative to the matrix scale; the Rayleigh quotient's error is about
+    # the residual squared over the spectral gap, far below the asked tolerance.
+    rtol = max(tol, 1e-15) ** 0.5 * scale * 1e-3
+    for _ in range(5):
+        vals, vecs, res = spla.lobpcg(
+            l_ff, vecs, M=m, largest=False, tol=rtol, maxiter=400, retResidualNormsHistory=True
+        )
+        v = vecs[:, np.argmin(vals)]
+        r = l_ff @ v - vals.min() * v
+        if np.linalg.norm(r) <= rtol * 10:
+            break
+    v = vecs[:, int(np.argmin(vals))]
+    return float(v @ (l_ff @ v) / (v @ v))
