@@ -126,23 +126,19 @@ def _lobpcg_rate(l_ff, tol):
     import pyamg
 
     nf = l_ff.shape[0]
+    block = 4
+    if nf <= 8 * block:  # LOBPCG itself falls back to dense below a few blocks
+        return smallest_eigenvalue_dense(l_ff.toarray())
     ml = pyamg.smoothed_aggregation_solver(l_ff, symmetry="hermitian", max_coarse=500)
     m = ml.aspreconditioner(cycle="V")
-    block = 4
-    x = np.random.default_rng(0).standard_normal((nf, block))
-    diag = l_ff.diagonal()
-    scale = float(diag.max())
-    vals, vecs = None, x
+    vecs = np.random.default_rng(0).standard_normal((nf, block))
     # Residual tolerance relative to the matrix scale; the Rayleigh quotient's error is about
     # the residual squared over the spectral gap, far below the asked tolerance.
-    rtol = max(tol, 1e-15) ** 0.5 * scale * 1e-3
-    for _ in range(5):
-        vals, vecs, res = spla.lobpcg(
-            l_ff, vecs, M=m, largest=False, tol=rtol, maxiter=400, retResidualNormsHistory=True
-        )
-        v = vecs[:, np.argmin(vals)]
-        r = l_ff @ v - vals.min() * v
-        if np.linalg.norm(r) <= rtol * 10:
+    rtol = max(tol, 1e-15) ** 0.5 * float(l_ff.diagonal().max()) * 1e-3
+    for _ in range(5):  # restarts, in case maxiter ran out before the residual was small
+        vals, vecs = spla.lobpcg(l_ff, vecs, M=m, largest=False, tol=rtol, maxiter=400)
+        v = vecs[:, int(np.argmin(vals))]
+        lam = float(v @ (l_ff @ v) / (v @ v))
+        if np.linalg.norm(l_ff @ v - lam * v) <= 10 * rtol * np.linalg.norm(v):
             break
-    v = vecs[:, int(np.argmin(vals))]
-    return float(v @ (l_ff @ v) / (v @ v))
+    return lam
