@@ -1,0 +1,216 @@
+"""Build the paper's figures (and the extended ones) from a results table, as PNG and SVG files.
+
+Figures of the paper (k = 1..9):
+
+- ``fig1a`` / ``fig1b``: convergence time of random, max degree, average degree, k-means and
+  choose-k-leader (greedy), without (``euler``) / with (``saturated``) physical limits;
+- ``fig2a``: convergence rate of k-means, greedy, random and huge random;
+  ``fig2b`` / ``fig2c``: their convergence times without / with limits;
+- ``fig3a`` / ``fig3b``: spread (max - min) of convergence time, without / with limits.
+
+Beyond the paper: ``all_time_<model>``, ``all_spread_<model>`` and ``all_rate`` over every k and
+every method in the data; ``selection_time`` (selection wall time against k); ``network`` (one
+network with each method's leaders and the k-means clusters).
+
+A figure whose methods or models are absent from the data is skipped with the reason recorded.
+Figures are drawn on ``matplotlib.figure.Figure`` objects (no pyplot state, no display needed).
+"""
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import plot
+from ._summaries import summarize
+
+__all__ = ["FigureRecord", "build_figures", "PAPER_FIGURES"]
+
+FAST = ("random", "max_degree", "average_degree", "kmeans", "greedy")
+FIG2 = ("kmeans", "greedy", "random", "huge_random")
+PAPER_SIX = ("greedy", "random", "max_degree", "average_degree", "kmeans", "huge_random")
+PAPER_KS = tuple(range(1, 10))
+NO_LIMITS, LIMITS = "euler", "saturated"
+_LIMIT_TEXT = {NO_LIMITS: "without physical limits (euler)", LIMITS: "with physical limits (saturated)"}
+
+# name: (kind, methods, model, caption)
+PAPER_FIGURES = {
+    "fig1a": ("time", FAST, NO_LIMITS, "Fig. 1a: k-means against four other algorithms, without physical limits."),
+    "fig1b": ("time", FAST, LIMITS, "Fig. 1b: k-means against four other algorithms, with physical limits on speed."),
+    "fig2a": ("rate", FIG2, None, "Fig. 2a: convergence rates of huge random selection and three algorithms."),
+    "fig2b": ("time", FIG2, NO_LIMITS, "Fig. 2b: their convergence time without physical limits."),
+    "fig2c": ("time", FIG2, LIMITS, "Fig. 2c: their convergence time with physical limits on speed."),
+    "fig3a": ("spread", PAPER_SIX, NO_LIMITS, "Fig. 3a: scatter (max - min) of convergence time without physical limits."),
+    "fig3b": ("spread", PAPER_SIX, LIMITS, "Fig. 3b: scatter (max - min) of convergence time with physical limits."),
+}
+
+
+@dataclass
+class FigureRecord:
+    """One figure: its name, caption, written files (format -> path) or the reason it was skipped."""
+
+    name: str
+    caption: str
+    files: dict = field(default_factory=dict)
+    skipped: str = ""
+
+
+def rate_model(models):
+    """The model whose rows give the convergence rate (rates do not depend on the dynamics)."""
+    for m in (NO_LIMITS, LIMITS, "continuous", "epuck2"):
+        if m in models:
+            return m
+    return sorted(models)[0] if models else None
+
+
+def _new_figure(size=(6.4, 4.4)):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, dpi=110, layout="constrained")
+    return fig, fig.subplots()
+
+
+def _save(fig, out_dir, name, formats):
+    files = {}
+    for fmt in formats:
+        path = Path(out_dir) / f"{name}.{fmt}"
+        fig.savefig(path, format=fmt, bbox_inches="tight", metadata=_metadata(fmt))
+        files[fmt] = path
+    return files
+
+
+def _metadata(fmt):
+    # Fixed metadata so files are reproducible and carry no URL (SVG/PDF default to one).
+    if fmt == "svg":
+        return {"Creator": "leaderlab", "Date": None}
+    if fmt == "png":
+        return {"Software": "leaderlab"}
+    return None
+
+
+def _draw_curve(kind, summary, methods, model, ax, title):
+    if kind == "spread":
+        return plot.plot_spread_vs_k(summary, methods, model=model, ax=ax, title=title)
+    return plot.plot_metric_vs_k(summary, kind, methods, model=model, ax=ax, title=title)
+
+
+def build_figures(results, out_dir, *, run_info=None, formats=("png", "svg"), network=True):
+    """Write every figure the data allows into ``out_dir``; return a list of :class:`FigureRecord`.
+
+    ``results`` is a :func:`leaderlab._results_db.read_results` DataFrame. ``run_info`` (the
+    :func:`read_run_info` dict) is needed for the network picture, which redraws repetition 0's
+    network from the config (``network=False`` skips it).
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summary = summarize(results, metrics=("time", "rate", "selection_seconds"))
+    methods_present = set(results["method"].unique()) if len(results) else set()
+    models_present = set(results["model"].unique()) if len(results) else set()
+    ks_present = sorted(int(k) for k in results["k"].unique()) if len(results) else []
+    rmodel = rate_model(models_present)
+    records = []
+
+    paper_ks = [k for k in ks_present if k in PAPER_KS]
+    for name, (kind, methods, model, caption) in PAPER_FIGURES.items():
+        model = rmodel if model is None else model
+        have = [m for m in methods if m in methods_present]
+        rec = FigureRecord(name=name, caption=caption)
+        if model not in models_present:
+            rec.skipped = f"model {model!r} not in the data"
+        elif not have:
+            rec.skipped = "none of its methods in the data: " + ", ".join(methods)
+        elif not paper_ks:
+            rec.skipped = "no k in 1..9 in the data"
+        else:
+            missing = [m for m in methods if m not in methods_present]
+            if missing:
+                rec.caption += " (absent from the data: " + ", ".join(missing) + ")"
+            s = summary[summary["k"].isin(paper_ks)]
+            fig, ax = _new_figure()
+            lim = _LIMIT_TEXT.get(model, f"model {model}")
+            title = {"time": "Convergence time", "rate": "Convergence rate",
+                     "spread": "Spread of convergence time"}[kind]
+            _draw_curve(kind, s, have, model, ax, f"{name}: {title}" + ("" if kind == "rate" else f", {lim}"))
+            rec.files = _save(fig, out_dir, name, formats)
+        records.append(rec)
+
+    all_methods = [m for m in plot.METHOD_LABELS if m in methods_present] + sorted(
+        m for m in methods_present if m not in plot.METHOD_LABELS)
+    krange = f"k = {ks_present[0]}..{ks_present[-1]}" if ks_present else ""
+    for model in sorted(models_present, key=lambda m: (m not in (NO_LIMITS, LIMITS), m)):
+        lim = _LIMIT_TEXT.get(model, f"model {model}")
+        for kind, label in (("time", "Convergence time"), ("spread", "Spread of convergence time")):
+            name = f"all_{kind}_{model}"
+            fig, ax = _new_figure((7.2, 4.8))
+            _draw_curve(kind, summary, all_methods, model, ax, f"{label}, every method, {krange}, {lim}")
+            records.append(FigureRecord(name=name, caption=f"{label} of every method over {krange}, {lim}.",
+                                        files=_save(fig, out_dir, name, formats)))
+    if rmodel is not None:
+        fig, ax = _new_figure((7.2, 4.8))
+        _draw_curve("rate", summary, all_methods, rmodel, ax, f"Convergence rate, every method, {krange}")
+        records.append(FigureRecord(name="all_rate", caption=f"Convergence rate of every method over {krange}.",
+                                    files=_save(fig, out_dir, "all_rate", formats)))
+        sel = summary[(summary["metric"] == "selection_seconds") & (summary["model"] == rmodel)]
+        rec = FigureRecord(name="selection_time", caption="Wall time of leader selection against k "
+                           "(one network per repetition; log scale).")
+        if sel.empty or not (sel["mean"] > 0).any():
+            rec.skipped = "no selection times in the data"
+        else:
+            fig, ax = _new_figure((7.2, 4.8))
+            plot.plot_selection_time(summary, all_methods, model=rmodel, ax=ax, title="Leader selection time")
+            rec.files = _save(fig, out_dir, "selection_time", formats)
+        records.append(rec)
+    if network:
+        records.append(_network_figure(results, run_info, out_dir, formats))
+    return records
+
+
+def _network_figure(results, run_info, out_dir, formats):
+    rec = FigureRecord(name="network", caption="")
+    cfg = (run_info or {}).get("config") or {}
+    if not cfg.get("network") or not len(results):
+        rec.skipped = "no network configuration in the run information"
+        return rec
+    reps = sorted(results["repetition"].unique())
+    rep = int(reps[0])
+    rows = results[results["repetition"] == rep]
+    ks = sorted(int(k) for k in rows["k"].unique())
+    k = 5 if 5 in ks else ks[len(ks) // 2]
+    rows = rows[rows["k"] == k]
+    try:
+        from ._config import make_network
+
+        seed = rows["network_seed"].dropna()
+        seed = int(seed.iloc[0]) if len(seed) else None
+        net = make_network(cfg["network"], seed=seed)
+    except Exception as exc:  # the picture is optional: say why it is missing
+        rec.skipped = f"could not redraw the network: {exc}"
+        return rec
+    if net.positions is None:
+        rec.skipped = "the network has no positions"
+        return rec
+    leaders = {}
+    for method in [m for m in plot.METHOD_LABELS if m in set(rows["method"])]:
+        leaders[method] = json.loads(rows[rows["method"] == method]["leaders"].iloc[0])
+    clusters = _kmeans_clusters(net, k, cfg, seed)
+    fig, ax = _new_figure((8.2, 6.0))
+    plot.plot_network(net, leaders, clusters, ax=ax,
+                      title=f"Network of repetition {rep} (n = {net.n}), leaders for k = {k}")
+    rec.files = _save(fig, out_dir, "network", formats)
+    rec.caption = (f"Repetition {rep}'s network (seed {seed}): agents coloured by k-means cluster "
+                   f"(k = {k}), edge width proportional to weight, each method's leaders marked.")
+    return rec
+
+
+def _kmeans_clusters(net, k, cfg, seed):
+    """Cluster labels for the picture: k-means on agent positions (scikit-learn, fixed seed)."""
+    try:
+        from sklearn.cluster import KMeans
+
+        opts = (cfg.get("methods") or {}).get("kmeans") or {}
+        n_init = int(opts.get("n_init", 10))
+        km = KMeans(n_clusters=k, n_init=n_init, random_state=np.random.default_rng(seed).integers(2**31 - 1))
+        return km.fit_predict(net.positions)
+    except Exception:
+        return None

@@ -1,0 +1,346 @@
+"""The reproduction report: ``report.md`` and a self-contained ``report.html``.
+
+The report is assembled once as a list of blocks (heading, paragraph, list, table, figure,
+preformatted text) and rendered twice: Markdown (figures linked as files next to it) and HTML
+(figures embedded as base64 ``data:`` URIs; no external URL, stylesheet or script).
+"""
+
+import base64
+import html
+import json
+import math
+import platform
+from pathlib import Path
+
+from . import plot
+from ._claims import (CLOSE_REL, FAILS_AT, HOLDS_AT, MUCH_SMALLER, SIMILAR_REL, SMALL_K, evaluate_claims)
+from ._figures import build_figures, rate_model
+from ._summaries import CONFIDENCE, rank_methods, summarize
+
+__all__ = ["build_report", "write_report", "render_markdown", "render_html"]
+
+
+def _fmt(x, digits=4):
+    if x is None:
+        return "-"
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return str(x)
+    if math.isnan(x):
+        return "-"
+    if math.isinf(x):
+        return "inf"
+    if x == 0:
+        return "0"
+    return f"{x:.{digits}g}"
+
+
+def _pm(mean, half, n=None):
+    s = _fmt(mean)
+    if half is not None and not (isinstance(half, float) and math.isnan(half)):
+        s += f" ± {_fmt(half, 2)}"
+    if n is not None:
+        s += f" (n={n})"
+    return s
+
+
+def _flatten(d, prefix=""):
+    out = []
+    for key, value in d.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict) and value:
+            out += _flatten(value, name + ".")
+        else:
+            out.append((name, json.dumps(value) if not isinstance(value, str) else value))
+    return out
+
+
+def _ks_text(ks):
+    ks = sorted(ks)
+    if ks and ks == list(range(ks[0], ks[-1] + 1)) and len(ks) > 2:
+        return f"{ks[0]}..{ks[-1]}"
+    return ", ".join(map(str, ks))
+
+
+def build_report(results, out_dir, *, run_info=None, formats=("png", "svg"), title=None, network=True):
+    """Compute everything and return ``(blocks, figures)`` for :func:`render_markdown`/``render_html``.
+
+    Writes the figure files into ``out_dir`` (via :func:`leaderlab._figures.build_figures`).
+    """
+    run_info = run_info or {}
+    cfg = run_info.get("config") or {}
+    figures = build_figures(results, out_dir, run_info=run_info, formats=formats, network=network)
+    summary = summarize(results, metrics=("time", "rate", "selection_seconds"))
+    claims = evaluate_claims(results)
+    models = sorted(results["model"].unique()) if len(results) else []
+    methods = [m for m in plot.METHOD_LABELS if m in set(results["method"])] + sorted(
+        set(results["method"]) - set(plot.METHOD_LABELS)) if len(results) else []
+    ks = sorted(int(k) for k in results["k"].unique()) if len(results) else []
+    B = []
+    B.append(("h", 1, title or f"leaderlab reproduction report: {cfg.get('name', 'results')}"))
+    B.append(("p", "Reproduction of Basimova & Chebotarev, \"Clustering as a means of leader selection in "
+                   "consensus networks\": the paper's figures rebuilt from our own sweep, and its six claims "
+                   "checked one by one against our data."))
+
+    # --- verdict -------------------------------------------------------------------------
+    B.append(("h", 2, "The paper's claims against our data"))
+    rows = [[str(c.number), c.text, c.status.upper(), c.summary] for c in claims]
+    B.append(("table", ["#", "claim", "status", "numbers behind it"], rows))
+    fails = [c.number for c in claims if c.status == "does not hold"]
+    mixed = [c.number for c in claims if c.status == "mixed"]
+    holds = [c.number for c in claims if c.status == "holds"]
+    na = [c.number for c in claims if c.status == "not evaluable"]
+    verdict = []
+    if holds:
+        verdict.append(f"Our data supports claim(s) {', '.join(map(str, holds))}.")
+    if fails:
+        verdict.append(f"Our data contradicts the paper on claim(s) {', '.join(map(str, fails))}: "
+                       "they do not hold here.")
+    if mixed:
+        verdict.append(f"Claim(s) {', '.join(map(str, mixed))} hold only in part (mixed): see the details below.")
+    if na:
+        verdict.append(f"Claim(s) {', '.join(map(str, na))} cannot be evaluated: the methods or models they "
+                       "need are absent from this database.")
+    B.append(("p", " ".join(verdict)))
+    B.append(("p", "How a claim is decided (fixed in advance, not tuned to agree with the paper): claims are "
+                   "checked cell by cell, a cell being one model and one k, over k = 1..9 (the paper's figures) "
+                   "when present, else over every k. Methods are compared by their mean. "
+                   f"'Similar' means a relative gap of at most {SIMILAR_REL:.0%}; 'close to' within "
+                   f"{CLOSE_REL:.0%}; 'much smaller' at most {MUCH_SMALLER} times; 'small k' is k <= {SMALL_K}. "
+                   f"A part holds when at least {HOLDS_AT:.0%} of its cells support it, does not hold at "
+                   f"{FAILS_AT:.0%} or fewer, and is mixed in between; a claim holds when all its evaluable parts "
+                   "hold, does not hold when none does, and is mixed otherwise."))
+
+    # --- set-up ----------------------------------------------------------------------------
+    B.append(("h", 2, "Set-up"))
+    n_rows = len(results)
+    n_fail = int((~results["converged"].astype(bool)).sum()) if n_rows else 0
+    facts = [
+        ["tasks in the database", str(n_rows)],
+        ["runs that did not converge", f"{n_fail}" + (f" ({n_fail / n_rows:.1%})" if n_rows else "")],
+        ["methods", ", ".join(methods)],
+        ["models", ", ".join(models)],
+        ["k", _ks_text(ks)],
+        ["repetitions (networks)", str(results["repetition"].nunique()) if n_rows else "0"],
+    ]
+    for key in ("config_hash", "started", "finished", "wall_seconds"):
+        if key in run_info:
+            v = run_info[key]
+            facts.append([key.replace("_", " "), _fmt(v, 6) + " s" if key == "wall_seconds" and v is not None
+                          else str(v)])
+    if "attempt" in results and n_rows and (results["attempt"] > 0).any():
+        facts.append(["networks redrawn after a timeout", str(int((results["attempt"] > 0).sum()))])
+    B.append(("table", ["", "value"], facts))
+    if cfg:
+        B.append(("h", 3, "Every configuration parameter"))
+        B.append(("table", ["parameter", "value"], [[k, v] for k, v in _flatten(cfg)]))
+    versions = dict(run_info.get("versions") or {})
+    if versions:
+        B.append(("h", 3, "Library versions (recorded with the run)"))
+        B.append(("table", ["library", "version"], [[k, str(v)] for k, v in sorted(versions.items())]))
+    B.append(("p", f"Report built with Python {platform.python_version()} on {platform.system()} "
+                   f"{platform.machine()}."))
+    B.append(("p", f"Statistics: each cell is one (method, model, k) over its repetitions. Convergence time "
+                   f"(s) is averaged over the runs that converged (the others are counted, not averaged); "
+                   f"the interval is the two-sided {CONFIDENCE:.0%} t-interval of the mean, "
+                   f"mean ± t(0.975, n-1)·s/√n. Convergence rate is the smallest eigenvalue of the grounded "
+                   f"Laplacian (1/s); it does not depend on the dynamics model. Spread is max - min."))
+
+    # --- figures ---------------------------------------------------------------------------
+    B.append(("h", 2, "The paper's figures (k = 1..9)"))
+    for rec in figures:
+        if rec.name.startswith("fig"):
+            B.append(("fig", rec))
+    B.append(("h", 2, "Beyond the paper: every k, every method, selection time, one network"))
+    for rec in figures:
+        if not rec.name.startswith("fig"):
+            B.append(("fig", rec))
+
+    # --- claims in detail ------------------------------------------------------------------
+    B.append(("h", 2, "The claims in detail"))
+    for c in claims:
+        B.append(("h", 3, f"Claim {c.number}: {c.status}"))
+        B.append(("p", c.text))
+        for part in c.parts:
+            s, n = part.support
+            line = f"{part.name}: {part.status.upper()}"
+            line += f" ({s} of {n} cells support it)" if part.status != "not evaluable" else ""
+            B.append(("p", f"**{line}.** Rule: {part.rule}." + (f" Note: {part.note}." if part.note else "")))
+            if part.cells:
+                B.append(_cells_table(part.cells))
+
+    # --- ranking ---------------------------------------------------------------------------
+    B.append(("h", 2, "Ranking of methods"))
+    B.append(("p", "Paired ranking: on every (model, k, network) holding all the methods, the methods are ranked by "
+                   "convergence time (1 = fastest; a run that did not converge ranks last) and by rate "
+                   "(1 = largest); ranks are averaged over every k and network."))
+    for metric in ("time", "rate"):
+        use = models if metric == "time" else [rate_model(set(models))] if models else []
+        r = rank_methods(results, metric=metric, models=use)
+        if r.empty:
+            continue
+        unit = "s" if metric == "time" else "1/s"
+        rows = [[m, plot.METHOD_LABELS.get(x.method, x.method), _fmt(x.mean_rank, 3), str(x.wins), str(x.blocks),
+                 _fmt(x.mean_metric)] for m, x in zip(r["model"], r.itertuples())]
+        B.append(("table", ["model", "method", "mean rank", "ranked first", "blocks", f"mean {metric} ({unit})"],
+                  rows))
+
+    # --- per-k tables ----------------------------------------------------------------------
+    B.append(("h", 2, "Per-k tables: mean ± 95% half-width"))
+    for metric, unit, mlist in (("time", "s", models), ("rate", "1/s", [rate_model(set(models))] if models else []),
+                                ("selection_seconds", "s", [rate_model(set(models))] if models else [])):
+        for model in mlist:
+            s = summary[(summary["metric"] == metric) & (summary["model"] == model)]
+            if s.empty:
+                continue
+            cols = [m for m in methods if m in set(s["method"])]
+            label = {"time": "Convergence time", "rate": "Convergence rate",
+                     "selection_seconds": "Selection time"}[metric]
+            B.append(("h", 3, f"{label} ({unit}), model {model}"))
+            rows = []
+            for k in ks:
+                row = [str(k)]
+                for m in cols:
+                    c = s[(s["method"] == m) & (s["k"] == k)]
+                    if c.empty or c["n"].iloc[0] == 0:
+                        row.append("-")
+                    else:
+                        x = c.iloc[0]
+                        txt = _pm(x["mean"], x["ci_half"])
+                        if metric == "time" and x["n_failed"]:
+                            txt += f" [{int(x['n_failed'])} not converged]"
+                        row.append(txt)
+                rows.append(row)
+            B.append(("table", ["k"] + [plot.METHOD_LABELS.get(m, m) for m in cols], rows))
+    return B, figures
+
+
+def _cells_table(cells):
+    keys = [k for k in ("means_s", "mean_rates_per_s", "spreads_s") if k in cells[0]]
+    inner = keys[0] if keys else None
+    methods = []
+    for c in cells:
+        for m in (c.get(inner) or {}):
+            if m not in methods:
+                methods.append(m)
+    extra = [k for k in ("best_other", "kmeans_minus_best_other_s", "relative_gap", "ratio", "median_s")
+             if k in cells[0]]
+    header = ["model", "k"] + [plot.METHOD_LABELS.get(m, m) for m in methods] + [e.replace("_", " ") for e in extra] \
+        + ["supports"]
+    rows = []
+    for c in cells:
+        row = [c["model"], str(c["k"])] + [_fmt((c.get(inner) or {}).get(m)) for m in methods]
+        for e in extra:
+            v = c.get(e)
+            if isinstance(v, (list, tuple)):
+                row.append(f"{_fmt(v[0])} [{_fmt(v[1], 3)}, {_fmt(v[2], 3)}]")
+            elif isinstance(v, str):
+                row.append(plot.METHOD_LABELS.get(v, v))
+            else:
+                row.append(_fmt(v, 3))
+        row.append("yes" if c["supports"] else "no")
+        rows.append(row)
+    return ("table", header, rows)
+
+
+def _md_cell(text):
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def render_markdown(blocks):
+    """Markdown text; figures are linked as the PNG files written next to the report."""
+    out = []
+    for b in blocks:
+        kind = b[0]
+        if kind == "h":
+            out.append("#" * b[1] + " " + b[2])
+        elif kind == "p":
+            out.append(b[1])
+        elif kind == "table":
+            header, rows = b[1], b[2]
+            out.append("| " + " | ".join(_md_cell(h) for h in header) + " |")
+            out.append("|" + "|".join("---" for _ in header) + "|")
+            out += ["| " + " | ".join(_md_cell(c) for c in r) + " |" for r in rows]
+        elif kind == "fig":
+            rec = b[1]
+            if rec.skipped:
+                out.append(f"*{rec.name}: not drawn ({rec.skipped}).*")
+            else:
+                png = rec.files.get("png") or next(iter(rec.files.values()))
+                links = ", ".join(f"[{fmt.upper()}]({Path(p).name})" for fmt, p in rec.files.items())
+                out.append(f"![{rec.name}]({Path(png).name})\n\n**{rec.name}.** {rec.caption} ({links})")
+        out.append("")
+    return "\n".join(out)
+
+
+_CSS = """
+body{font-family:-apple-system,Segoe UI,Helvetica,Arial,sans-serif;max-width:1100px;margin:2em auto;
+padding:0 1em;color:#222;line-height:1.45}
+table{border-collapse:collapse;margin:.6em 0 1.2em;font-size:.85em}
+th,td{border:1px solid #ccc;padding:3px 7px;text-align:left;vertical-align:top}
+th{background:#f3f3f3} figure{margin:1.2em 0} img{max-width:100%;border:1px solid #eee}
+figcaption{font-size:.9em;color:#444} .st-holds{color:#176117;font-weight:bold}
+.st-does-not-hold{color:#a01010;font-weight:bold} .st-mixed{color:#8a5a00;font-weight:bold}
+.st-not-evaluable{color:#666;font-weight:bold}
+"""
+
+
+def _inline(text):
+    s = html.escape(str(text))
+    parts = s.split("**")
+    return "".join(f"<strong>{p}</strong>" if i % 2 else p for i, p in enumerate(parts))
+
+
+def _html_cell(text):
+    s = str(text)
+    low = s.lower()
+    if low in ("holds", "does not hold", "mixed", "not evaluable"):
+        return f'<span class="st-{low.replace(" ", "-")}">{html.escape(s)}</span>'
+    return _inline(s)
+
+
+def render_html(blocks, *, title="leaderlab report"):
+    """A self-contained HTML page: PNG figures embedded as base64 data URIs, no external reference."""
+    out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+           f"<title>{html.escape(title)}</title>", f"<style>{_CSS}</style></head><body>"]
+    for b in blocks:
+        kind = b[0]
+        if kind == "h":
+            out.append(f"<h{b[1]}>{html.escape(b[2])}</h{b[1]}>")
+        elif kind == "p":
+            out.append(f"<p>{_inline(b[1])}</p>")
+        elif kind == "table":
+            out.append("<table><thead><tr>" + "".join(f"<th>{html.escape(str(h))}</th>" for h in b[1])
+                       + "</tr></thead><tbody>")
+            out += ["<tr>" + "".join(f"<td>{_html_cell(c)}</td>" for c in r) + "</tr>" for r in b[2]]
+            out.append("</tbody></table>")
+        elif kind == "fig":
+            rec = b[1]
+            if rec.skipped:
+                out.append(f"<p><em>{html.escape(rec.name)}: not drawn ({html.escape(rec.skipped)}).</em></p>")
+            elif "png" in rec.files:
+                data = base64.b64encode(Path(rec.files["png"]).read_bytes()).decode("ascii")
+                out.append(f'<figure id="{html.escape(rec.name)}"><img alt="{html.escape(rec.name)}" '
+                           f'src="data:image/png;base64,{data}"><figcaption><strong>{html.escape(rec.name)}.'
+                           f"</strong> {html.escape(rec.caption)}</figcaption></figure>")
+    out.append("</body></html>")
+    return "\n".join(out)
+
+
+def write_report(results, out_dir, *, run_info=None, formats=("png", "svg"), network=True):
+    """Write the figures, ``report.md`` and ``report.html`` into ``out_dir``.
+
+    Returns a dict ``report_md``, ``report_html`` (paths), ``figures`` (list of FigureRecord) and
+    ``claims`` (list of Claim).
+    """
+    if "png" not in formats:
+        formats = ("png", *formats)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    blocks, figures = build_report(results, out_dir, run_info=run_info, formats=formats, network=network)
+    md = out_dir / "report.md"
+    md.write_text(render_markdown(blocks), encoding="utf-8")
+    page = out_dir / "report.html"
+    page.write_text(render_html(blocks, title=blocks[0][2]), encoding="utf-8")
+    return {"report_md": md, "report_html": page, "figures": figures, "claims": evaluate_claims(results)}

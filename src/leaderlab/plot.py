@@ -1,0 +1,267 @@
+"""Plots of leader-selection results, networks and swarms.
+
+Every function draws on ``ax`` (a new figure's axes when None), never computes a statistic, never
+calls ``plt.show()``, and returns what it drew. Statistics come from
+``leaderlab._summaries.summarize`` (long format: ``method, model, k, metric, mean, ci_low,
+ci_high, spread, ...``).
+
+Units: convergence time in s, convergence rate (smallest eigenvalue of the grounded Laplacian)
+in 1/s, positions in m, k is the number of leaders.
+"""
+
+import numpy as np
+
+__all__ = [
+    "METHOD_LABELS",
+    "METRIC_LABELS",
+    "method_color",
+    "plot_metric_vs_k",
+    "plot_spread_vs_k",
+    "plot_selection_time",
+    "plot_network",
+    "plot_swarm",
+]
+
+METHOD_LABELS = {
+    "random": "random",
+    "max_degree": "max degree",
+    "average_degree": "average degree",
+    "kmeans": "k-means",
+    "kmeans_max_degree": "k-means, max-degree leader",
+    "agglomerative": "agglomerative",
+    "spectral": "spectral",
+    "huge_random": "huge random (10000 draws)",
+    "greedy": "choose k-leader (greedy)",
+    "greedy_naive": "greedy (naive)",
+    "exact_1d": "exact (path/ring)",
+    "exhaustive": "exhaustive",
+    "local_search": "local search",
+}
+
+METRIC_LABELS = {
+    "time": "convergence time (s)",
+    "rate": "convergence rate $\\lambda_{\\min}(L_{FF})$ (1/s)",
+    "spread": "spread of convergence time, max - min (s)",
+    "selection_seconds": "selection time (s)",
+    "simulation_seconds": "simulation wall time (s)",
+}
+
+K_LABEL = "k = number of leaders"
+
+_ORDER = list(METHOD_LABELS)
+_MARKERS = "osD^vP*Xh<>pd"
+
+
+def method_color(method):
+    """A fixed colour per method, so a method looks the same in every figure."""
+    import matplotlib
+
+    cmap = matplotlib.colormaps["tab20" if len(_ORDER) > 10 else "tab10"]
+    i = _ORDER.index(method) if method in _ORDER else (sum(map(ord, method)) % 20)
+    return cmap((2 * i) % 20 if i < 10 else (2 * (i - 10) + 1) % 20)
+
+
+def _marker(method):
+    i = _ORDER.index(method) if method in _ORDER else 0
+    return _MARKERS[i % len(_MARKERS)]
+
+
+def _axes(ax):
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots(figsize=(6.4, 4.4))
+    return ax
+
+
+def _select(summary, metric, model):
+    s = summary[summary["metric"] == metric]
+    if model is not None:
+        s = s[s["model"] == model]
+    elif s["model"].nunique() > 1:
+        raise ValueError(f"summary holds models {sorted(s['model'].unique())}: pass model=")
+    return s
+
+
+def _methods(s, methods):
+    present = list(dict.fromkeys(s["method"]))
+    if methods is None:
+        return sorted(present, key=lambda m: (_ORDER.index(m) if m in _ORDER else 99, m))
+    return [m for m in methods if m in present]
+
+
+def plot_metric_vs_k(summary, metric="time", methods=None, *, model=None, ax=None, band=True,
+                     logy=False, title=None):
+    """Mean ``metric`` against k, one line per method, with its 95% interval as a band.
+
+    ``summary`` is a long-format summary (see module docstring); ``model`` selects the model when it
+    holds several. Methods listed but absent are skipped. Returns ``{method: (line, band)}``
+    (``band`` None when ``band=False`` or the interval is undefined).
+    """
+    ax = _axes(ax)
+    s = _select(summary, metric, model)
+    drawn = {}
+    for m in _methods(s, methods):
+        g = s[s["method"] == m].sort_values("k")
+        g = g[g["n"] > 0]
+        if g.empty:
+            continue
+        (line,) = ax.plot(g["k"], g["mean"], marker=_marker(m), ms=4, lw=1.6, color=method_color(m),
+                          label=METHOD_LABELS.get(m, m))
+        poly = None
+        if band and np.isfinite(g["ci_low"]).any():
+            poly = ax.fill_between(g["k"], g["ci_low"], g["ci_high"], color=method_color(m), alpha=0.18,
+                                   lw=0)
+        drawn[m] = (line, poly)
+    ax.set_xlabel(K_LABEL)
+    ax.set_ylabel(METRIC_LABELS.get(metric, metric))
+    if logy:
+        ax.set_yscale("log")
+    if title:
+        ax.set_title(title)
+    if drawn:
+        ax.legend(fontsize=8, title="mean, 95% t-interval band" if band else None, title_fontsize=8)
+    ax.grid(True, alpha=0.3)
+    _integer_ticks(ax)
+    return drawn
+
+
+def plot_spread_vs_k(summary, methods=None, *, model=None, ax=None, title=None):
+    """Spread (max - min) of convergence time against k, one line per method.
+
+    Uses the ``time`` rows of ``summary``. Returns ``{method: line}``.
+    """
+    ax = _axes(ax)
+    s = _select(summary, "time", model)
+    drawn = {}
+    for m in _methods(s, methods):
+        g = s[(s["method"] == m) & (s["n"] > 0)].sort_values("k")
+        if g.empty:
+            continue
+        (line,) = ax.plot(g["k"], g["spread"], marker=_marker(m), ms=4, lw=1.6, color=method_color(m),
+                          label=METHOD_LABELS.get(m, m))
+        drawn[m] = line
+    ax.set_xlabel(K_LABEL)
+    ax.set_ylabel(METRIC_LABELS["spread"])
+    if title:
+        ax.set_title(title)
+    if drawn:
+        ax.legend(fontsize=8)
+    ax.grid(True, alpha=0.3)
+    _integer_ticks(ax)
+    return drawn
+
+
+def plot_selection_time(summary, methods=None, *, model=None, ax=None, title=None):
+    """Mean wall time of leader selection against k (log scale), with 95% interval error bars.
+
+    Uses the ``selection_seconds`` rows of ``summary``. Returns ``{method: errorbar container}``.
+    """
+    ax = _axes(ax)
+    s = summary[summary["metric"] == "selection_seconds"]
+    if model is not None:
+        s = s[s["model"] == model]
+    drawn = {}
+    for m in _methods(s, methods):
+        g = s[(s["method"] == m) & (s["n"] > 0)].sort_values("k")
+        if g.empty:
+            continue
+        half = g["ci_half"].fillna(0).to_numpy()
+        mean = g["mean"].to_numpy()
+        lower = np.minimum(half, mean * 0.999)  # keep the bar above zero on a log axis
+        drawn[m] = ax.errorbar(g["k"], mean, yerr=[lower, half], marker=_marker(m), ms=4, lw=1.4,
+                               capsize=2, color=method_color(m), label=METHOD_LABELS.get(m, m))
+    ax.set_xlabel(K_LABEL)
+    ax.set_ylabel(METRIC_LABELS["selection_seconds"])
+    if drawn:
+        ax.set_yscale("log")
+        ax.legend(fontsize=8, title="mean, 95% t-interval", title_fontsize=8)
+    if title:
+        ax.set_title(title)
+    ax.grid(True, alpha=0.3, which="both")
+    _integer_ticks(ax)
+    return drawn
+
+
+def _integer_ticks(ax):
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+
+
+def plot_network(net, leaders_by_method=None, clusters=None, *, ax=None, title=None, max_width=3.0):
+    """Agents, edges (line width proportional to weight) and each method's leaders.
+
+    ``net`` needs positions (m). ``leaders_by_method`` maps a method name to leader ids; each
+    method gets its own marker, drawn hollow and slightly larger per method so that shared leaders
+    stay visible. ``clusters`` is an array of cluster labels per agent (e.g. the k-means clusters),
+    used to colour the agents. Returns a dict with ``edges`` (LineCollection), ``agents``
+    (PathCollection) and ``leaders`` ({method: PathCollection}).
+    """
+    from matplotlib.collections import LineCollection
+
+    ax = _axes(ax)
+    pos = net.positions
+    if pos is None:
+        raise ValueError("plot_network needs a network with positions")
+    u, v, w = net.edges()
+    w = np.asarray(w, dtype=float)
+    widths = max_width * w / w.max() if w.size and w.max() > 0 else np.ones_like(w)
+    segs = np.stack([pos[u], pos[v]], axis=1) if len(u) else np.zeros((0, 2, 2))
+    edges = LineCollection(segs, linewidths=widths, colors="0.55", alpha=0.6, zorder=1)
+    ax.add_collection(edges)
+    if clusters is not None:
+        agents = ax.scatter(pos[:, 0], pos[:, 1], c=np.asarray(clusters), cmap="tab20", s=22,
+                            edgecolors="k", linewidths=0.3, zorder=2, label="agents (colour: k-means cluster)")
+    else:
+        agents = ax.scatter(pos[:, 0], pos[:, 1], c="0.3", s=14, zorder=2, label="agents")
+    leaders = {}
+    for i, (m, ids) in enumerate((leaders_by_method or {}).items()):
+        ids = np.asarray(ids, dtype=int)
+        leaders[m] = ax.scatter(pos[ids, 0], pos[ids, 1], s=70 + 45 * i, marker=_marker(m),
+                                facecolors="none", edgecolors=[method_color(m)], linewidths=1.6,
+                                zorder=3 + i, label=f"{METHOD_LABELS.get(m, m)} leaders")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.autoscale_view()
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    return {"edges": edges, "agents": agents, "leaders": leaders}
+
+
+def plot_swarm(positions, leaders, *, ax=None, edges=None, time=None, limits=None):
+    """One frame of a swarm: followers as dots, leaders as red stars, optional edges and clock.
+
+    ``positions`` is ``(n, 2)`` in m; ``edges`` an ``(m, 2)`` array of agent pairs; ``time`` in s is
+    shown as text; ``limits`` is ``((xmin, xmax), (ymin, ymax))``. Returns a dict ``followers``,
+    ``leaders``, ``edges`` (LineCollection or None), ``clock`` (Text or None) for an animation to
+    update.
+    """
+    from matplotlib.collections import LineCollection
+
+    ax = _axes(ax)
+    positions = np.asarray(positions, dtype=float)
+    lead = np.zeros(len(positions), dtype=bool)
+    lead[np.asarray(leaders, dtype=int)] = True
+    lc = None
+    if edges is not None and len(edges):
+        e = np.asarray(edges, dtype=int)
+        lc = LineCollection(positions[e], colors="0.75", linewidths=0.5, zorder=1)
+        ax.add_collection(lc)
+    fol = ax.scatter(positions[~lead, 0], positions[~lead, 1], s=16, c="tab:blue", zorder=2, label="followers")
+    led = ax.scatter(positions[lead, 0], positions[lead, 1], s=110, marker="*", c="tab:red", zorder=3,
+                     label="leaders (fixed)")
+    clock = None
+    if time is not None:
+        clock = ax.text(0.02, 0.97, f"t = {time:.3f} s", transform=ax.transAxes, va="top", fontsize=10,
+                        bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
+    if limits is not None:
+        ax.set_xlim(*limits[0])
+        ax.set_ylim(*limits[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(fontsize=8, loc="lower right")
+    return {"followers": fol, "leaders": led, "edges": lc, "clock": clock}
