@@ -1,0 +1,406 @@
+"""Sweep configuration: load a TOML file (or a dict), validate it, resolve it to one plain dict.
+
+A configuration names the network generator and its parameters, the numbers of leaders ``ks``,
+the number of ``repetitions``, the leader-selection ``methods`` (each with its options), the
+dynamics ``models`` (each with its options), the simulation parameters (``error``, ``dt``,
+``max_steps``, ``criterion``), the root ``seed`` and what to do when a run does not converge
+(``on_timeout``). Example (the ``tiny`` preset)::
+
+    name = "tiny"
+    seed = 1
+    repetitions = 2
+    ks = "1:3"                 # a list [1, 2, 3] or an inclusive range "first:last[:step]"
+    models = ["euler", "saturated"]
+    error = 1e-6               # metres
+    dt = 1e-3                  # seconds
+    max_steps = 200000
+    criterion = "per_axis"
+    on_timeout = "record"      # or "resample"
+
+    [network]
+    generator = "random_geometric"
+    n = 12
+    side = 3.0
+
+    [methods.random]
+    [methods.max_degree]
+    [methods.kmeans]
+    n_init = 4
+
+A method (or model) table may carry ``method = "..."`` (``model = "..."``) to run one registered
+method under another label with other options, e.g. ``[methods.kmeans_spectral]`` with
+``method = "kmeans"`` and ``features = "spectral"``.
+
+:func:`load_config` returns the *resolved* configuration: every key present, ``ks`` as a sorted
+list, methods and models as ``{label: {"method"|"model": name, **options}}`` and the network
+generator's defaults filled in. Its :func:`config_hash` identifies a run in a results database.
+"""
+
+import copy
+import hashlib
+import inspect
+import json
+import math
+import numbers
+import re
+import tomllib
+from pathlib import Path
+
+from ._errors import LeaderlabError
+
+__all__ = ["load_config", "config_hash", "preset", "GENERATORS", "CRITERIA", "ON_TIMEOUT"]
+
+CRITERIA = ("per_axis", "norm")
+ON_TIMEOUT = ("record", "resample")
+
+# Config name -> generator function name in leaderlab._generators.
+GENERATORS = {
+    "random_geometric": "random_geometric_network",
+    "erdos_renyi": "erdos_renyi_network",
+    "path": "path_network",
+    "ring": "ring_network",
+    "star": "star_network",
+    "complete": "complete_network",
+    "grid": "grid_network",
+}
+
+_TOP_KEYS = {
+    "name": "a short name for the run (text)",
+    "description": "free text (not part of the config hash)",
+    "seed": "root seed, an integer >= 0",
+    "repetitions": "number of random networks, an integer >= 1",
+    "ks": "numbers of leaders: a list of integers or a range 'first:last[:step]'",
+    "network": "table: generator and its parameters",
+    "methods": "table of leader-selection methods, each a table of options",
+    "models": "list or table of dynamics models",
+    "error": "convergence error, metres (> 0)",
+    "dt": "time step, seconds (> 0)",
+    "max_steps": "step limit per simulation, an integer >= 1",
+    "criterion": "'per_axis' or 'norm'",
+    "on_timeout": "'record' or 'resample'",
+    "max_resamples": "with on_timeout = 'resample', redraws allowed per task (integer >= 1)",
+}
+
+_DEFAULTS = {
+    "name": "sweep",
+    "description": "",
+    "seed": 0,
+    "repetitions": 1,
+    "error": 5e-10,
+    "dt": 1e-3,
+    "max_steps": 2_000_000,
+    "criterion": "per_axis",
+    "on_timeout": "record",
+    "max_resamples": 10,
+    "models": ["euler"],
+}
+
+_LABEL = re.compile(r"^[A-Za-z][A-Za-z0-9_.\-]*$")
+_RANGE = re.compile(r"^\s*(-?\d+)\s*:\s*(-?\d+)\s*(?::\s*(-?\d+)\s*)?$")
+
+
+def _err(key, message):
+    return LeaderlabError(f"config: {key}: {message}")
+
+
+def _int(value, key, minimum):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise _err(key, f"must be an integer, got {value!r}")
+    if value < minimum:
+        raise _err(key, f"== {value}, must be >= {minimum}")
+    return int(value)
+
+
+def _positive(value, key):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise _err(key, f"must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value) or value <= 0:
+        raise _err(key, f"== {value!r}, must be a finite number > 0")
+    return value
+
+
+def _choice(value, key, allowed):
+    if value not in allowed:
+        raise _err(key, f"== {value!r}, must be one of {', '.join(map(repr, allowed))}")
+    return value
+
+
+def _parse_ks(value):
+    """A list of ints and/or 'a:b[:step]' strings (inclusive), or one of them -> sorted list."""
+    items = value if isinstance(value, list) else [value]
+    if not items:
+        raise _err("ks", "is empty; give a list such as [1, 2, 3] or a range such as '1:90'")
+    ks = set()
+    for item in items:
+        if isinstance(item, str):
+            m = _RANGE.match(item)
+            if not m:
+                raise _err("ks", f"bad range {item!r}: expected 'first:last' or 'first:last:step' "
+                                 "with integers, e.g. '1:90'")
+            first, last = int(m.group(1)), int(m.group(2))
+            step = int(m.group(3)) if m.group(3) is not None else 1
+            if step < 1:
+                raise _err("ks", f"bad range {item!r}: step == {step}, must be >= 1")
+            if last < first:
+                raise _err("ks", f"bad range {item!r}: last == {last} is below first == {first}")
+            ks.update(range(first, last + 1, step))
+        elif isinstance(item, numbers.Integral) and not isinstance(item, bool):
+            ks.add(int(item))
+        else:
+            raise _err("ks", f"entries must be integers or ranges like '1:90', got {item!r}")
+    ks = sorted(ks)
+    if ks[0] < 1:
+        raise _err("ks", f"k == {ks[0]}, must be >= 1")
+    return ks
+
+
+def _jsonable(value, key):
+    """TOML values are already JSON-like; tuples (from dicts given in Python) become lists."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v, f"{key}.{k}") for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v, key) for v in value]
+    if value is None or isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, numbers.Integral):
+        return int(value)
+    if isinstance(value, numbers.Real):
+        return float(value)
+    raise _err(key, f"unsupported value {value!r} (use numbers, strings, booleans, lists)")
+
+
+def _generator(name):
+    from . import _generators
+
+    return getattr(_generators, GENERATORS[name])
+
+
+def _resolve_network(raw):
+    if not isinstance(raw, dict):
+        raise _err("network", f"must be a table with a 'generator' key, got {raw!r}")
+    params = _jsonable(dict(raw), "network")
+    name = params.pop("generator", "random_geometric")
+    if name not in GENERATORS:
+        full = {v: k for k, v in GENERATORS.items()}
+        if name in full:
+            name = full[name]
+        else:
+            raise _err("network.generator", f"unknown generator {name!r}; valid: {', '.join(GENERATORS)}")
+    fn = _generator(name)
+    sig = inspect.signature(fn)
+    allowed = [p for p in sig.parameters if p != "seed"]
+    for key in params:
+        if key not in allowed:
+            extra = " (the seed comes from the run's root seed and the repetition)" if key == "seed" else ""
+            raise _err(f"network.{key}", f"unknown parameter for generator {name!r}{extra}; "
+                                         f"valid: {', '.join(allowed)}")
+    resolved = {"generator": name}
+    for pname, p in sig.parameters.items():
+        if pname == "seed":
+            continue
+        if pname in params:
+            resolved[pname] = params[pname]
+        elif p.default is inspect.Parameter.empty:
+            raise _err(f"network.{pname}", f"is required for generator {name!r}")
+        else:
+            resolved[pname] = _jsonable(p.default, f"network.{pname}")
+    return resolved
+
+
+def make_network(network, seed=None):
+    """Draw the network described by a resolved ``network`` table (``seed`` for random ones)."""
+    params = dict(network)
+    fn = _generator(params.pop("generator"))
+    for key in ("weights",):
+        if isinstance(params.get(key), list):
+            params[key] = tuple(params[key])
+    if "seed" in inspect.signature(fn).parameters:
+        params["seed"] = seed
+    return fn(**params)
+
+
+def _resolve_entries(raw, kind, registry, info=None):
+    """methods / models: a list of names or a table {label: {options}} -> {label: {kind: name, ...}}."""
+    key = "methods" if kind == "method" else "models"
+    if isinstance(raw, str):
+        raw = [raw]
+    if isinstance(raw, list):
+        entries = {}
+        for item in raw:
+            if not isinstance(item, str):
+                raise _err(key, f"entries must be names, got {item!r}")
+            if item in entries:
+                raise _err(key, f"{item!r} is listed twice")
+            entries[item] = {}
+        raw = entries
+    if not isinstance(raw, dict) or not raw:
+        raise _err(key, f"must be a non-empty list of names or a table of {key}, got {raw!r}")
+    resolved = {}
+    for label, options in raw.items():
+        if not _LABEL.match(str(label)):
+            raise _err(f"{key}.{label}", "labels must start with a letter and use letters, digits, _ . -")
+        if not isinstance(options, dict):
+            raise _err(f"{key}.{label}", f"must be a table of options, got {options!r}")
+        options = _jsonable(dict(options), f"{key}.{label}")
+        name = options.pop(kind, label)
+        if name not in registry:
+            raise _err(f"{key}.{label}", f"unknown {kind} {name!r}; valid: {', '.join(registry)}")
+        resolved[str(label)] = {kind: name, **options}
+    return resolved
+
+
+def _check_method_options(methods, n):
+    from ._selection import METHOD_INFO, METHODS
+
+    for label, entry in methods.items():
+        name = entry["method"]
+        fn = METHODS[name]
+        try:
+            params = inspect.signature(fn).parameters
+        except (TypeError, ValueError):  # pragma: no cover - builtins
+            params = {}
+        var_kw = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+        allowed = [p for p, v in params.items()
+                   if p not in ("net", "k", "rng")
+                   and v.kind in (inspect.Parameter.KEYWORD_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)]
+        for opt in entry:
+            if opt == "method":
+                continue
+            if opt in ("seed", "rng"):
+                raise _err(f"methods.{label}.{opt}", "is set by the sweep from the task's key")
+            if not var_kw and opt not in allowed:
+                raise _err(f"methods.{label}.{opt}", f"unknown option for method {name!r}; "
+                                                     f"valid: {', '.join(allowed) or 'none'}")
+        max_n = (METHOD_INFO.get(name) or {}).get("max_n")
+        if max_n is not None and n > max_n:
+            raise _err(f"methods.{label}", f"method {name!r} is limited to n <= {max_n}, "
+                                           f"the network has n == {n}")
+
+
+def _check_model_options(models):
+    try:
+        from ._simulate import MODEL_OPTIONS
+    except ImportError:
+        return
+    for label, entry in models.items():
+        allowed = MODEL_OPTIONS.get(entry["model"])
+        if allowed is None:
+            continue
+        for opt in entry:
+            if opt != "model" and opt not in allowed:
+                raise _err(f"models.{label}.{opt}", f"unknown option for model {entry['model']!r}; "
+                                                    f"valid: {', '.join(allowed) or 'none'}")
+
+
+def _model_names():
+    from ._simulate import MODELS
+
+    return tuple(MODELS)
+
+
+def _method_names():
+    from ._selection import METHODS
+
+    return tuple(METHODS)
+
+
+def load_config(source):
+    """Load and validate a sweep configuration; return the resolved dict.
+
+    Parameters
+    ----------
+    source : str, Path or dict
+        A TOML file, or a dict with the same keys (e.g. an already resolved config).
+
+    Raises
+    ------
+    LeaderlabError
+        A missing or malformed file, or any invalid key: the message names the key and the
+        allowed values.
+    """
+    if isinstance(source, dict):
+        raw = copy.deepcopy(source)
+        origin = "dict"
+    else:
+        path = Path(source)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise LeaderlabError(f"config file {str(path)!r} does not exist") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise LeaderlabError(f"cannot read config file {str(path)!r}: {exc}") from None
+        try:
+            raw = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise LeaderlabError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
+        origin = str(path)
+    for key in raw:
+        if key not in _TOP_KEYS:
+            raise _err(key, f"unknown key; valid keys: {', '.join(_TOP_KEYS)}")
+    for key in ("ks", "methods", "network"):
+        if key not in raw:
+            raise _err(key, f"is required ({_TOP_KEYS[key]})")
+
+    cfg = {}
+    name = raw.get("name", _DEFAULTS["name"])
+    if not isinstance(name, str) or not name:
+        raise _err("name", f"must be non-empty text, got {name!r}")
+    cfg["name"] = name
+    description = raw.get("description", "")
+    if not isinstance(description, str):
+        raise _err("description", f"must be text, got {description!r}")
+    cfg["description"] = description
+    cfg["seed"] = _int(raw.get("seed", _DEFAULTS["seed"]), "seed", 0)
+    cfg["repetitions"] = _int(raw.get("repetitions", _DEFAULTS["repetitions"]), "repetitions", 1)
+    cfg["network"] = _resolve_network(raw["network"])
+    try:
+        n = make_network(cfg["network"], seed=0).n
+    except LeaderlabError as exc:
+        raise _err("network", str(exc)) from None
+    except TypeError as exc:
+        raise _err("network", f"bad parameters: {exc}") from None
+    cfg["ks"] = _parse_ks(raw["ks"])
+    if cfg["ks"][-1] >= n:
+        raise _err("ks", f"k == {cfg['ks'][-1]}, must be < n == {n} (network size; "
+                         "at least one follower must remain)")
+    cfg["methods"] = _resolve_entries(raw["methods"], "method", _method_names())
+    _check_method_options(cfg["methods"], n)
+    cfg["models"] = _resolve_entries(raw.get("models", _DEFAULTS["models"]), "model", _model_names())
+    _check_model_options(cfg["models"])
+    cfg["error"] = _positive(raw.get("error", _DEFAULTS["error"]), "error")
+    cfg["dt"] = _positive(raw.get("dt", _DEFAULTS["dt"]), "dt")
+    cfg["max_steps"] = _int(raw.get("max_steps", _DEFAULTS["max_steps"]), "max_steps", 1)
+    cfg["criterion"] = _choice(raw.get("criterion", _DEFAULTS["criterion"]), "criterion", CRITERIA)
+    cfg["on_timeout"] = _choice(raw.get("on_timeout", _DEFAULTS["on_timeout"]), "on_timeout", ON_TIMEOUT)
+    cfg["max_resamples"] = _int(raw.get("max_resamples", _DEFAULTS["max_resamples"]), "max_resamples", 1)
+    del origin
+    return cfg
+
+
+def config_hash(config):
+    """SHA-256 (hex) of the resolved config without its ``description``: identifies a run."""
+    body = {k: v for k, v in config.items() if k != "description"}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def config_diff(a, b, prefix=""):
+    """Dotted keys whose values differ between two resolved configs (for error messages)."""
+    out = []
+    for key in sorted(set(a) | set(b)):
+        if key == "description" and not prefix:
+            continue
+        va, vb = a.get(key, "<missing>"), b.get(key, "<missing>")
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += config_diff(va, vb, f"{prefix}{key}.")
+        elif va != vb:
+            out.append(f"{prefix}{key}")
+    return out
+
+
+def preset(name):
+    """The resolved configuration of a built-in preset (see ``leaderlab presets``)."""
+    from ._presets import preset_config
+
+    return preset_config(name)

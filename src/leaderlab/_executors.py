@@ -1,0 +1,279 @@
+"""Where sweep tasks run: in this process, in worker processes, or on a Dask cluster.
+
+Every executor runs ``fn(shared, item)`` for each item and yields ``(item, result)`` in the
+order results arrive. ``fn`` must be a module-level function (it is pickled by reference) and
+must not depend on which worker runs it; results are written by the caller only.
+
+BLAS and OpenMP threads are limited to one per worker (and in serial mode too, so that every
+executor computes with the same thread count and gives the same numbers).
+"""
+
+import os
+import signal
+import sys
+import time
+from collections import deque
+
+from ._errors import LeaderlabError
+
+__all__ = ["EXECUTORS", "make_executor", "limit_threads", "default_workers"]
+
+EXECUTORS = ("serial", "processes", "dask")
+
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
+               "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
+
+_LIMITED = False
+
+
+def default_workers():
+    """Every core this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def _import_numerics():
+    # Load every library that may start threads, so that threadpoolctl sees them all.
+    import numpy  # noqa: F401
+    import scipy.linalg  # noqa: F401
+    import sklearn.cluster  # noqa: F401
+
+    for mod in ("leaderlab._selection", "leaderlab._simulate"):
+        try:
+            __import__(mod)
+        except ImportError:
+            pass
+
+
+def limit_threads():
+    """Limit BLAS, OpenMP and numba to one thread in this process, for good (workers only)."""
+    global _LIMITED
+    if _LIMITED:
+        return
+    for var in THREAD_VARS:
+        os.environ[var] = "1"
+    _import_numerics()
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
+    if "numba" in sys.modules:
+        try:
+            sys.modules["numba"].set_num_threads(1)
+        except Exception:  # pragma: no cover - numba without a threading layer
+            pass
+    _LIMITED = True
+
+
+class _LimitedThreads:
+    """Context: one BLAS/OpenMP/numba thread in this process, restored on exit (serial mode)."""
+
+    def __enter__(self):
+        from threadpoolctl import threadpool_limits
+
+        _import_numerics()
+        self._ctl = threadpool_limits(limits=1)
+        self._numba = None
+        if "numba" in sys.modules:
+            try:
+                numba = sys.modules["numba"]
+                self._numba = numba.get_num_threads()
+                numba.set_num_threads(1)
+            except Exception:  # pragma: no cover
+                self._numba = None
+        return self
+
+    def __exit__(self, *exc):
+        self._ctl.restore_original_limits()
+        if self._numba is not None:
+            sys.modules["numba"].set_num_threads(self._numba)
+
+
+class SerialExecutor:
+    name = "serial"
+
+    def __init__(self, workers=None):
+        self.workers = 1
+
+    def __enter__(self):
+        self._limits = _LimitedThreads().__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        self._limits.__exit__(*exc)
+
+    def run(self, fn, shared, items):
+        for item in items:
+            yield item, fn(shared, item)
+
+
+# -- worker processes --------------------------------------------------------------------------
+_WORKER = {}
+
+
+def _init_worker(fn, shared):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the client's to handle
+    limit_threads()
+    _WORKER["fn"] = fn
+    _WORKER["shared"] = shared
+
+
+def _call_in_worker(item):
+    return _WORKER["fn"](_WORKER["shared"], item)
+
+
+class ProcessExecutor:
+    """A pool of ``workers`` processes started with ``spawn`` (no inherited threads or state)."""
+
+    name = "processes"
+
+    def __init__(self, workers=None):
+        self.workers = default_workers() if workers is None else int(workers)
+        self._pool = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        self._shutdown(abort=exc_type is not None)
+
+    def _shutdown(self, abort):
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        if abort:
+            procs = list(getattr(pool, "_processes", {}).values())
+            pool.shutdown(wait=False, cancel_futures=True)
+            for p in procs:
+                try:
+                    p.terminate()
+                except Exception:  # pragma: no cover
+                    pass
+            for p in procs:
+                p.join(timeout=5)
+        else:
+            pool.shutdown(wait=True)
+
+    def run(self, fn, shared, items):
+        import concurrent.futures as cf
+        import multiprocessing as mp
+
+        self._pool = cf.ProcessPoolExecutor(
+            max_workers=self.workers, mp_context=mp.get_context("spawn"),
+            initializer=_init_worker, initargs=(fn, shared),
+        )
+        pending = deque(items)
+        window = 2 * self.workers
+        running = {}
+        try:
+            while pending or running:
+                while pending and len(running) < window:
+                    item = pending.popleft()
+                    running[self._pool.submit(_call_in_worker, item)] = item
+                done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+                for fut in done:
+                    item = running.pop(fut)
+                    yield item, fut.result()
+        except cf.process.BrokenProcessPool as exc:
+            raise LeaderlabError(f"a worker process died ({exc}); run again to resume") from None
+
+
+# -- dask ----------------------------------------------------------------------------------------
+class DaskExecutor:
+    """Tasks on a ``dask.distributed`` cluster: ``scheduler`` (``tcp://HOST:PORT``) or a new
+    ``LocalCluster`` of ``workers`` single-threaded worker processes."""
+
+    name = "dask"
+
+    def __init__(self, workers=None, scheduler=None):
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise LeaderlabError("--executor dask needs dask.distributed: pip install 'dask[distributed]'") from None
+        self.scheduler = scheduler
+        self.workers = default_workers() if workers is None else int(workers)
+        self._client = None
+        self._cluster = None
+
+    def __enter__(self):
+        import logging
+
+        from distributed import Client, LocalCluster
+
+        try:
+            if self.scheduler:
+                self._client = Client(self.scheduler, timeout="30s")
+            else:
+                self._cluster = LocalCluster(
+                    n_workers=self.workers, threads_per_worker=1, processes=True,
+                    dashboard_address=None, silence_logs=logging.WARNING,
+                )
+                self._client = Client(self._cluster)
+        except OSError as exc:
+            self.__exit__(None, None, None)
+            raise LeaderlabError(f"cannot connect to the dask scheduler {self.scheduler!r}: {exc}") from None
+        return self
+
+    def __exit__(self, *exc):
+        for obj in (self._client, self._cluster):
+            if obj is not None:
+                try:
+                    obj.close()
+                except Exception:  # pragma: no cover
+                    pass
+        self._client = self._cluster = None
+
+    def _threads(self):
+        try:
+            return max(1, sum(self._client.nthreads().values()))
+        except Exception:  # pragma: no cover
+            return max(1, self.workers)
+
+    def run(self, fn, shared, items):
+        from distributed import as_completed
+
+        client = self._client
+        [shared_f] = client.scatter([shared], broadcast=True)
+        pending = deque(items)
+        futures = {}
+        ac = as_completed()
+        last_check, window = 0.0, 0
+
+        def refill():
+            nonlocal last_check, window
+            now = time.monotonic()
+            if now - last_check > 5:
+                last_check, window = now, max(16, 4 * self._threads())
+            while pending and len(futures) < window:
+                item = pending.popleft()
+                fut = client.submit(fn, shared_f, item, pure=False)
+                futures[fut] = item
+                ac.add(fut)
+
+        try:
+            refill()
+            while futures:
+                fut = next(ac)
+                item = futures.pop(fut)
+                result = fut.result()
+                fut.release()
+                refill()
+                yield item, result
+        finally:
+            if futures:
+                client.cancel(list(futures))
+
+
+def make_executor(name="processes", *, workers=None, scheduler=None):
+    if name not in EXECUTORS:
+        raise LeaderlabError(f"executor == {name!r}, must be one of {', '.join(EXECUTORS)}")
+    if workers is not None and (isinstance(workers, bool) or int(workers) != workers or workers < 1):
+        raise LeaderlabError(f"workers == {workers!r}, must be an integer >= 1")
+    if scheduler is not None and name != "dask":
+        raise LeaderlabError("--scheduler needs --executor dask")
+    if name == "serial":
+        return SerialExecutor()
+    if name == "processes":
+        return ProcessExecutor(workers)
+    return DaskExecutor(workers, scheduler)

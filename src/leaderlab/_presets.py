@@ -1,0 +1,47 @@
+"""Built-in sweep configurations, stored as TOML files in ``leaderlab/presets/``.
+
+- ``paper``: the paper's grid (its network, k = 1..90, 100 repetitions, the six methods of its
+  Algorithms section, models ``euler`` and ``saturated``, error 5e-10 m, dt 1 ms).
+- ``paper-quick``: the same with k = 1..9 and 10 repetitions. It shares the root seed of
+  ``paper``, so its rows are exactly the corresponding rows of a ``paper`` run.
+- ``paper-extended``: k = 1..9, 30 repetitions, the six methods plus ``kmeans_max_degree``,
+  ``agglomerative``, ``spectral`` and ``local_search``.
+- ``tiny``: a smoke test that runs in seconds.
+"""
+
+import tomllib
+from importlib import resources
+
+from ._errors import LeaderlabError
+
+__all__ = ["PRESETS", "preset_names", "preset_text", "preset_config", "preset_descriptions"]
+
+# In the order ``leaderlab presets`` lists them.
+PRESETS = ("paper", "paper-quick", "paper-extended", "tiny")
+
+
+def preset_names():
+    return PRESETS
+
+
+def _file(name):
+    if name not in PRESETS:
+        raise LeaderlabError(f"unknown preset {name!r}; valid: {', '.join(PRESETS)}")
+    return resources.files("leaderlab").joinpath("presets", f"{name}.toml")
+
+
+def preset_text(name):
+    """The preset's TOML file, comments included (a starting point for your own config)."""
+    return _file(name).read_text(encoding="utf-8")
+
+
+def preset_config(name):
+    """The resolved, validated configuration of a preset."""
+    from ._config import load_config
+
+    return load_config(tomllib.loads(preset_text(name)))
+
+
+def preset_descriptions():
+    """``[(name, description), ...]`` for every preset, without validating them."""
+    return [(name, tomllib.loads(preset_text(name)).get("description", "")) for name in PRESETS]
