@@ -67,7 +67,7 @@ def test_html_embeds_every_image_and_references_nothing_external(report):
 def test_report_contents(report):
     out, _ = report
     md = (out / "report.md").read_text()
-    for needle in ("Set-up", "config_hash".replace("_", " "), "abc123", "numpy", "wall seconds", "Claim 1",
+    for needle in ("Set-up", "config_hash".replace("_", " "), "abc123", "numpy", "wall time of the sweep", "Claim 1",
                    "Ranking of methods", "Per-k tables", "t-interval", "1 not converged", "network.radius"):
         assert needle in md, needle
     # every figure linked in the Markdown exists on disk

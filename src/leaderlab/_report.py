@@ -124,11 +124,13 @@ def build_report(results, out_dir, *, run_info=None, formats=("png", "svg"), tit
         ["k", _ks_text(ks)],
         ["repetitions (networks)", str(results["repetition"].nunique()) if n_rows else "0"],
     ]
-    for key in ("config_hash", "started", "finished", "wall_seconds"):
-        if key in run_info:
-            v = run_info[key]
-            facts.append([key.replace("_", " "), _fmt(v, 6) + " s" if key == "wall_seconds" and v is not None
-                          else str(v)])
+    for key, v in run_info.items():
+        if key in ("config", "versions") or isinstance(v, (dict, list)):
+            continue
+        if key == "wall_seconds" and v is not None:
+            facts.append(["wall time of the sweep (s, summed over its invocations)", _fmt(v, 6)])
+        else:
+            facts.append([key.replace("_", " "), str(v)])
     if "attempt" in results and n_rows and (results["attempt"] > 0).any():
         facts.append(["networks redrawn after a timeout", str(int((results["attempt"] > 0).sum()))])
     B.append(("table", ["", "value"], facts))

@@ -1,0 +1,102 @@
+"""Animations of a swarm converging: a GIF (matplotlib's PillowWriter) or an MP4 (ffmpeg).
+
+The frames come from a recorded trajectory: ``simulate(net, leaders, record_every=N)`` returns
+``trajectory`` (frames x agents x 2, m) and ``trajectory_times`` (s). Leaders are drawn as red
+stars (they do not move), followers as dots, the network's edges in grey, the time in a corner.
+"""
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from ._errors import LeaderlabError
+
+__all__ = ["animate_trajectory", "animate_swarm", "ffmpeg_available"]
+
+
+def ffmpeg_available():
+    """True when an ``ffmpeg`` executable is on the PATH (needed for MP4)."""
+    import matplotlib.animation as animation
+
+    return shutil.which("ffmpeg") is not None or animation.writers.is_available("ffmpeg")
+
+
+def animate_trajectory(trajectory, times, leaders, path, *, edges=None, fps=20, max_frames=200, title=None,
+                       dpi=90):
+    """Write an animation of ``trajectory`` (``(m, n, 2)`` positions, m) to ``path``.
+
+    ``times`` (``(m,)`` seconds) is shown on each frame. At most ``max_frames`` frames are kept,
+    evenly spaced, always including the first and the last. The format follows the suffix:
+    ``.gif`` (Pillow) or ``.mp4`` (ffmpeg; a clear error when it is missing). Returns the path.
+    """
+    import matplotlib.animation as animation
+    from matplotlib.figure import Figure
+
+    from .plot import plot_swarm
+
+    path = Path(path)
+    traj = np.asarray(trajectory, dtype=float)
+    if traj.ndim != 3 or traj.shape[2] < 2:
+        raise LeaderlabError(f"trajectory must have shape (frames, agents, 2), got {traj.shape}")
+    traj = traj[:, :, :2]
+    times = np.asarray(times, dtype=float)
+    suffix = path.suffix.lower()
+    if suffix == ".gif":
+        writer = animation.PillowWriter(fps=fps)
+    elif suffix == ".mp4":
+        if not ffmpeg_available():
+            raise LeaderlabError("writing .mp4 needs ffmpeg, which is not installed; write a .gif instead")
+        writer = animation.FFMpegWriter(fps=fps)
+    else:
+        raise LeaderlabError(f"animation file must end in .gif or .mp4, got {path.name!r}")
+    if not path.parent.is_dir():
+        raise LeaderlabError(f"cannot write {str(path)!r}: directory {str(path.parent)!r} does not exist")
+    m = traj.shape[0]
+    idx = np.unique(np.linspace(0, m - 1, min(m, max_frames)).round().astype(int))
+    lo, hi = traj.min(axis=(0, 1)), traj.max(axis=(0, 1))
+    pad = 0.05 * max(float((hi - lo).max()), 1e-9)
+    limits = ((lo[0] - pad, hi[0] + pad), (lo[1] - pad, hi[1] + pad))
+
+    fig = Figure(figsize=(5.6, 5.6), dpi=dpi, layout="constrained")
+    ax = fig.subplots()
+    drawn = plot_swarm(traj[0], leaders, ax=ax, edges=edges, time=float(times[0]), limits=limits)
+    if title:
+        ax.set_title(title)
+    lead = np.zeros(traj.shape[1], dtype=bool)
+    lead[np.asarray(leaders, dtype=int)] = True
+    e = np.asarray(edges, dtype=int) if edges is not None and len(edges) else None
+
+    with writer.saving(fig, str(path), dpi):
+        for i in idx:
+            x = traj[i]
+            drawn["followers"].set_offsets(x[~lead])
+            drawn["leaders"].set_offsets(x[lead])
+            if drawn["edges"] is not None:
+                drawn["edges"].set_segments(x[e])
+            drawn["clock"].set_text(f"t = {times[i]:.3f} s")
+            writer.grab_frame()
+    return path
+
+
+def animate_swarm(net, leaders, path, *, model="epuck2", record_every=None, seed=None, fps=20, max_frames=200,
+                  **simulate_options):
+    """Simulate ``net`` with ``leaders`` under ``model`` and write the animation to ``path``.
+
+    ``record_every`` defaults to a value giving about ``max_frames`` frames over the run (it
+    needs one simulation to learn the run's length). Returns ``(path, SimulationResult)``.
+    """
+    from ._simulate import simulate
+
+    leaders = np.asarray(leaders, dtype=np.int64)
+    if record_every is None:
+        probe = simulate(net, leaders, model=model, seed=seed, **simulate_options)
+        record_every = max(1, int(probe.steps) // max(max_frames - 1, 1))
+    res = simulate(net, leaders, model=model, seed=seed, record_every=record_every, **simulate_options)
+    u, v, _ = net.edges()
+    state = "converged" if res.converged else f"not converged ({res.reason})"
+    title = f"{model}: {len(leaders)} leaders, {state} at t = {res.time:.3f} s" if res.converged else \
+        f"{model}: {len(leaders)} leaders, {state}"
+    animate_trajectory(res.trajectory, res.trajectory_times, leaders, path, edges=np.stack([u, v], axis=1),
+                       fps=fps, max_frames=max_frames, title=title)
+    return Path(path), res

@@ -1,0 +1,123 @@
+"""``leaderlab reproduce``, ``leaderlab report`` and ``leaderlab animate``."""
+
+import sys
+
+from .._errors import LeaderlabError
+from ._common import check_output_path, leader_list, load, positive_int
+
+ORDER = 50
+
+
+def register(sub):
+    r = sub.add_parser(
+        "reproduce",
+        help="re-run the paper's study and write its figures, claims and a report",
+        description="Runs the 'paper' preset (or 'paper-quick' with --quick) through the experiment "
+        "engine into a results database (resumed if it exists), then writes into DIR the paper's "
+        "figures (PNG and SVG), extended figures, report.md and a self-contained report.html with "
+        "the paper's six claims checked against the data.",
+    )
+    r.add_argument("--quick", action="store_true", help="the paper-quick preset: k = 1..9, 10 repetitions")
+    r.add_argument("--preset", default=None, help="another built-in preset (see: leaderlab presets)")
+    r.add_argument("--out", default="reproduction", help="output directory (default: ./reproduction)")
+    r.add_argument("--db", default=None, help="results database (default: DIR/results.sqlite)")
+    r.add_argument("--executor", choices=["serial", "processes", "dask"], default=None,
+                   help="where tasks run (default: processes; dask when --scheduler is given)")
+    r.add_argument("--workers", type=positive_int, default=None, help="worker processes (default: every core)")
+    r.add_argument("--scheduler", default=None, help="dask scheduler address, e.g. tcp://10.0.0.1:8786")
+    r.add_argument("--quiet", action="store_true", help="no estimate, progress bar or messages")
+    r.set_defaults(func=_reproduce)
+
+    p = sub.add_parser(
+        "report",
+        help="build the figures and the report from any results database",
+        description="Figures (PNG, SVG), report.md and a self-contained report.html for the methods, "
+        "ks and models the database holds; figures whose data is absent are skipped and listed.",
+    )
+    p.add_argument("db", help="results database (SQLite)")
+    p.add_argument("--out", required=True, help="output directory (created if missing)")
+    p.add_argument("--no-network", action="store_true", help="skip the network picture")
+    p.set_defaults(func=_report)
+
+    a = sub.add_parser(
+        "animate",
+        help="animate a swarm converging (GIF, or MP4 with ffmpeg)",
+        description="Simulates the network with the given leaders and writes an animation: followers "
+        "move, leaders (red stars) stay, the time is shown. Give --leaders, or --method and -k.",
+    )
+    a.add_argument("network", help="network file (with positions)")
+    g = a.add_mutually_exclusive_group(required=True)
+    g.add_argument("--leaders", type=leader_list, help="comma-separated leader ids, e.g. 3,17,42")
+    g.add_argument("--method", help="a leader-selection method (with -k)")
+    a.add_argument("-k", type=positive_int, default=None, help="number of leaders for --method")
+    a.add_argument("--model", default="epuck2", help="dynamics model (default: epuck2)")
+    a.add_argument("--seed", type=int, default=None, help="seed for the selection and the model")
+    a.add_argument("--record-every", type=positive_int, default=None,
+                   help="record every N steps (default: about 200 frames over the run)")
+    a.add_argument("--error", type=float, default=None, help="convergence error, m (default: simulate's)")
+    a.add_argument("--fps", type=positive_int, default=20, help="frames per second (default 20)")
+    a.add_argument("-o", "--output", required=True, help="output file, .gif or .mp4")
+    a.set_defaults(func=_animate)
+
+
+def _executor(args):
+    return args.executor or ("dask" if args.scheduler else "processes")
+
+
+def _print_outcome(out):
+    figs = [f for f in out["figures"] if not f.skipped]
+    skipped = [f for f in out["figures"] if f.skipped]
+    print(f"wrote {out['report_md']} and {out['report_html']} with {len(figs)} figures")
+    for f in skipped:
+        print(f"  not drawn: {f.name} ({f.skipped})")
+    for c in out["claims"]:
+        print(f"  claim {c.number}: {c.status}")
+
+
+def _reproduce(args):
+    from .._reproduce import reproduce
+
+    if args.quick and args.preset:
+        raise LeaderlabError("give --quick or --preset, not both")
+    if args.db:
+        check_output_path(args.db)
+    out = reproduce(args.out, quick=args.quick, db=args.db, preset_name=args.preset, executor=_executor(args),
+                    workers=args.workers, scheduler=args.scheduler, quiet=args.quiet)
+    _print_outcome(out)
+    print(f"results in {out['db']}; total {out['seconds']:.1f} s")
+    return 0
+
+
+def _report(args):
+    from .._reproduce import report_from_db
+
+    out = report_from_db(args.db, args.out, network=not args.no_network)
+    _print_outcome(out)
+    return 0
+
+
+def _animate(args):
+    from .._animate import animate_swarm
+
+    check_output_path(args.output)
+    if not args.output.lower().endswith((".gif", ".mp4")):
+        raise LeaderlabError(f"output must end in .gif or .mp4, got {args.output!r}")
+    net = load(args.network)
+    if net.positions is None:
+        raise LeaderlabError(f"network {args.network!r} has no positions to animate")
+    if args.leaders is not None:
+        if args.k is not None:
+            raise LeaderlabError("-k goes with --method, not with --leaders")
+        leaders = args.leaders
+    else:
+        if args.k is None:
+            raise LeaderlabError("--method needs -k, the number of leaders")
+        from .._selection import select_leaders
+
+        leaders = select_leaders(net, args.k, method=args.method, seed=args.seed)
+    opts = {} if args.error is None else {"error": args.error}
+    path, res = animate_swarm(net, leaders, args.output, model=args.model, record_every=args.record_every,
+                              seed=args.seed, fps=args.fps, **opts)
+    state = f"converged at t = {res.time:.3f} s" if res.converged else f"did not converge ({res.reason})"
+    print(f"wrote {path}: {len(leaders)} leaders, model {args.model}, {state}")
+    return 0

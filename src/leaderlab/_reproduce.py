@@ -1,0 +1,85 @@
+"""``leaderlab reproduce``: run the paper's sweep through the experiment engine, then the report.
+
+The sweep goes through :func:`leaderlab._sweep.run_sweep` into a SQLite results database, so a
+run that is interrupted (Ctrl-C, a crash, SIGKILL) resumes where it stopped when started again
+with the same ``--db``: finished tasks are never recomputed. The report is rebuilt from the
+database alone (:func:`report_from_db`), so ``leaderlab report DB`` gives the same report later.
+"""
+
+import time
+from pathlib import Path
+
+from ._errors import LeaderlabError
+
+__all__ = ["reproduce", "report_from_db"]
+
+
+def report_from_db(db, out_dir, *, formats=("png", "svg"), network=True, extra_info=None):
+    """Build the figures, ``report.md`` and ``report.html`` from results database ``db``.
+
+    Works for any database whatever its config: figures are drawn for the methods, ks and models
+    it holds. Returns :func:`leaderlab._report.write_report`'s dict, plus ``seconds``.
+    """
+    from ._report import write_report
+    from ._results_db import read_results, read_run_info
+
+    db = Path(db)
+    if not db.exists():
+        raise LeaderlabError(f"results database {str(db)!r} does not exist")
+    t0 = time.perf_counter()
+    info = read_run_info(db)
+    results = read_results(db)
+    run_id = info.get("run_id")
+    if run_id is not None and "run_id" in results and results["run_id"].nunique() > 1:
+        results = results[results["run_id"] == run_id]
+    if results.empty:
+        raise LeaderlabError(f"results database {str(db)!r} holds no result rows yet")
+    info = dict(info)
+    info.update(extra_info or {})
+    out = write_report(results, out_dir, run_info=info, formats=formats, network=network)
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def reproduce(out_dir="reproduction", *, quick=False, db=None, preset_name=None, executor="processes",
+              workers=None, scheduler=None, quiet=False):
+    """Run the ``paper`` (or, with ``quick``, ``paper-quick``) preset, then write the report.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Where the figures and the report go (created if missing).
+    db : str or Path, optional
+        The results database; default ``out_dir/results.sqlite``. An existing database of the
+        same preset is resumed: only missing tasks are computed.
+    preset_name : str, optional
+        Another preset than ``paper``/``paper-quick`` (e.g. ``paper-extended``, ``tiny``).
+    executor, workers, scheduler, quiet
+        Passed to :func:`leaderlab._sweep.run_sweep`.
+
+    Returns
+    -------
+    dict
+        The report paths and records (see :func:`report_from_db`) plus ``sweep`` (the sweep's
+        summary dict), ``db`` and ``seconds`` (total wall time).
+    """
+    from ._config import preset
+    from ._sweep import run_sweep
+
+    t0 = time.perf_counter()
+    name = preset_name or ("paper-quick" if quick else "paper")
+    config = preset(name)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    db = Path(db) if db is not None else out_dir / "results.sqlite"
+    if not db.parent.is_dir():
+        raise LeaderlabError(f"cannot write {str(db)!r}: directory {str(db.parent)!r} does not exist")
+    sweep = run_sweep(config, db, executor=executor, workers=workers, scheduler=scheduler, quiet=quiet)
+    t_sweep = time.perf_counter() - t0
+    extra = {"preset": name, "executor": executor, "workers": workers if workers is not None else "default",
+             "sweep_seconds_this_invocation": round(t_sweep, 3)}
+    out = report_from_db(db, out_dir, extra_info=extra)
+    out["sweep"] = sweep
+    out["db"] = db
+    out["seconds"] = time.perf_counter() - t0
+    return out
