@@ -278,19 +278,31 @@ def _check_method_options(methods, n):
                                            f"the network has n == {n}")
 
 
-def _check_model_options(models):
-    try:
-        from ._simulate import MODEL_OPTIONS
-    except ImportError:
-        return
-    for label, entry in models.items():
-        allowed = MODEL_OPTIONS.get(entry["model"])
-        if allowed is None:
-            continue
-        for opt in entry:
-            if opt != "model" and opt not in allowed:
-                raise _err(f"models.{label}.{opt}", f"unknown option for model {entry['model']!r}; "
-                                                    f"valid: {', '.join(allowed) or 'none'}")
+def _check_models(cfg):
+    """Validate every model's options (and error, dt, criterion) by a run that cannot step.
+
+    The probe is two unconnected agents with one leader: the follower has no leader, so
+    ``simulate`` validates its input and the model options and returns at once.
+    """
+    import numpy as np
+
+    from ._network import Network
+    from ._simulate import simulate
+
+    probe = Network(np.zeros((2, 2)), positions=np.array([[0.0, 0.0], [1.0, 0.0]]))
+    for label, entry in cfg["models"].items():
+        opts = {k: v for k, v in entry.items() if k != "model"}
+        for opt in ("seed", "initial", "record_every", "error", "dt", "max_steps", "criterion"):
+            if opt in opts:
+                raise _err(f"models.{label}.{opt}", "cannot be set per model (it is set by the sweep"
+                                                    " or at the top level of the config)")
+        try:
+            simulate(probe, [0], model=entry["model"], error=cfg["error"], dt=cfg["dt"],
+                     max_steps=cfg["max_steps"], criterion=cfg["criterion"], seed=0, **opts)
+        except LeaderlabError as exc:
+            raise _err(f"models.{label}", str(exc)) from None
+        except TypeError as exc:
+            raise _err(f"models.{label}", f"bad options: {exc}") from None
 
 
 def _model_names():
@@ -321,7 +333,6 @@ def load_config(source):
     """
     if isinstance(source, dict):
         raw = copy.deepcopy(source)
-        origin = "dict"
     else:
         path = Path(source)
         try:
@@ -334,7 +345,6 @@ def load_config(source):
             raw = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise LeaderlabError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
-        origin = str(path)
     for key in raw:
         if key not in _TOP_KEYS:
             raise _err(key, f"unknown key; valid keys: {', '.join(_TOP_KEYS)}")
@@ -367,14 +377,13 @@ def load_config(source):
     cfg["methods"] = _resolve_entries(raw["methods"], "method", _method_names())
     _check_method_options(cfg["methods"], n)
     cfg["models"] = _resolve_entries(raw.get("models", _DEFAULTS["models"]), "model", _model_names())
-    _check_model_options(cfg["models"])
     cfg["error"] = _positive(raw.get("error", _DEFAULTS["error"]), "error")
     cfg["dt"] = _positive(raw.get("dt", _DEFAULTS["dt"]), "dt")
     cfg["max_steps"] = _int(raw.get("max_steps", _DEFAULTS["max_steps"]), "max_steps", 1)
     cfg["criterion"] = _choice(raw.get("criterion", _DEFAULTS["criterion"]), "criterion", CRITERIA)
     cfg["on_timeout"] = _choice(raw.get("on_timeout", _DEFAULTS["on_timeout"]), "on_timeout", ON_TIMEOUT)
     cfg["max_resamples"] = _int(raw.get("max_resamples", _DEFAULTS["max_resamples"]), "max_resamples", 1)
-    del origin
+    _check_models(cfg)
     return cfg
 
 

@@ -115,6 +115,10 @@ def _connect(path, *, create):
             conn = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=30.0)
         conn.execute("PRAGMA busy_timeout = 30000")
         if create:
+            existing = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            if existing and "runs" not in existing:
+                conn.close()
+                raise LeaderlabError(f"{str(path)!r} is an SQLite file but not a leaderlab results database")
             mode = conn.execute("PRAGMA journal_mode = WAL").fetchone()[0]
             if str(mode).lower() != "wal":  # pragma: no cover - e.g. some network file systems
                 raise LeaderlabError(f"results database {str(path)!r}: cannot enable WAL mode")
