@@ -19,6 +19,7 @@ from ._generators import (
 from ._io import load_network, save_network
 from ._grounded_laplacian import grounded_laplacian, laplacian, leaderless_followers, limit_state
 from ._convergence_rate import convergence_rate
+from ._selection import METHOD_INFO, METHODS, select_leaders
 
 try:
     __version__ = _version("leaderlab")
@@ -42,4 +43,7 @@ __all__ = [
     "leaderless_followers",
     "limit_state",
     "convergence_rate",
+    "select_leaders",
+    "METHODS",
+    "METHOD_INFO",
 ]

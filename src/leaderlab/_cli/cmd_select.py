@@ -1,0 +1,84 @@
+"""``leaderlab methods`` and ``leaderlab select``."""
+
+import json
+
+from .._errors import LeaderlabError
+from ._common import load, print_json
+
+ORDER = 20
+
+
+def register(sub):
+    m = sub.add_parser("methods", help="list the leader-selection methods")
+    m.add_argument("--json", action="store_true", help="print JSON")
+    m.set_defaults(func=_methods)
+
+    s = sub.add_parser(
+        "select",
+        help="choose k leaders and print them with their convergence rate",
+        description="Runs a leader-selection method (see 'leaderlab methods') and prints the leaders "
+        "and the convergence rate lambda_min(L_FF) in 1/s.",
+    )
+    s.add_argument("network", help="network file")
+    s.add_argument("-k", type=int, required=True, help="number of leaders")
+    s.add_argument("--method", default="kmeans", help="method name (default kmeans)")
+    s.add_argument("--seed", type=int, default=None, help="random seed (default: fresh entropy)")
+    s.add_argument(
+        "--option", action="append", default=[], metavar="KEY=VALUE",
+        help="method option, repeatable; VALUE is read as JSON when it parses (10, 1e-3, false, "
+        "[1,2]), else as a string",
+    )
+    s.add_argument("--json", action="store_true", help="print JSON")
+    s.set_defaults(func=_select)
+
+
+def _methods(args):
+    from .._selection import METHOD_INFO
+
+    if args.json:
+        print_json(METHOD_INFO)
+        return 0
+    width = max(len(name) for name in METHOD_INFO)
+    for name, info in METHOD_INFO.items():
+        limit = f"n <= {info['max_n']}" if info["max_n"] else "any n"
+        print(f"{name:<{width}}  {info['description']}")
+        print(f"{'':<{width}}  source: {info['source']}; {info['complexity']}; {limit}")
+    return 0
+
+
+def parse_options(items):
+    """['samples=100', 'start=greedy'] -> {'samples': 100, 'start': 'greedy'}."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key.isidentifier():
+            raise LeaderlabError(f"--option must look like key=value, got {item!r}")
+        try:
+            out[key] = json.loads(value)
+        except ValueError:
+            out[key] = value
+    return out
+
+
+def _select(args):
+    import time
+
+    from .._convergence_rate import convergence_rate
+    from .._selection import select_leaders
+
+    options = parse_options(args.option)
+    net = load(args.network)
+    t0 = time.perf_counter()
+    leaders = select_leaders(net, args.k, args.method, seed=args.seed, **options)
+    seconds = time.perf_counter() - t0
+    rate = convergence_rate(net, leaders)
+    if args.json:
+        print_json({
+            "method": args.method, "k": args.k, "seed": args.seed, "options": options,
+            "leaders": leaders, "rate": rate, "selection_seconds": seconds,
+        })
+    else:
+        print(f"leaders: {','.join(str(int(v)) for v in leaders)}")
+        print(f"rate: {rate:.12g} 1/s")
+    return 0

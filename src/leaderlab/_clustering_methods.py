@@ -1,0 +1,227 @@
+"""Selection by clustering: k-means (the paper's method), its max-degree variant, agglomerative
+and spectral clustering, each followed by one leader per cluster."""
+
+import warnings
+
+import numpy as np
+
+from ._errors import LeaderlabError
+from ._validation import check_positive_int
+
+__all__ = [
+    "kmeans_leaders",
+    "kmeans_max_degree_leaders",
+    "agglomerative_leaders",
+    "spectral_leaders",
+    "node_features",
+    "nearest_to_centres",
+]
+
+FEATURES = ("positions", "spectral")
+
+
+def _sklearn_seed(rng):
+    # scikit-learn takes an int random_state: draw it from our generator so that one seed drives
+    # everything (SPEC 7).
+    return int(rng.integers(2**31 - 1))
+
+
+def node_features(net, features, *, rng, n_components=None):
+    """Feature vectors of the nodes: their positions, or a spectral embedding of the weights.
+
+    Parameters
+    ----------
+    features : {"positions", "spectral"} or None
+        None means "positions" when the network has them, else "spectral".
+    n_components : int, optional
+        Dimension of the spectral embedding (default: the number of clusters asked, set by the
+        caller).
+
+    Notes
+    -----
+    The spectral embedding is scikit-learn's ``spectral_embedding`` of the weights: the
+    eigenvectors of the normalised Laplacian for its smallest eigenvalues, the constant one
+    dropped, with signs fixed deterministically.
+    """
+    if features is None:
+        features = "positions" if net.positions is not None else "spectral"
+    if features not in FEATURES:
+        raise LeaderlabError(f"features == {features!r}, must be one of {', '.join(FEATURES)}")
+    if features == "positions":
+        if net.positions is None:
+            raise LeaderlabError("features == 'positions' but the network has no positions; use 'spectral'")
+        return np.asarray(net.positions, dtype=np.float64)
+    from sklearn.manifold import spectral_embedding
+
+    dim = check_positive_int(n_components, "n_components")
+    dim = min(dim, net.n - 2) if net.n > 2 else 1
+    with warnings.catch_warnings():
+        # "Graph is not fully connected": the embedding is still defined, and the leaders of a
+        # disconnected network are the user's choice to make.
+        warnings.simplefilter("ignore", UserWarning)
+        affinity = net.weights.copy()
+        affinity.indices = affinity.indices.astype(np.int32)
+        affinity.indptr = affinity.indptr.astype(np.int32)
+        emb = spectral_embedding(
+            affinity, n_components=max(dim, 1), random_state=_sklearn_seed(rng), drop_first=True
+        )
+    return np.ascontiguousarray(emb, dtype=np.float64)
+
+
+def nearest_to_centres(x, centres):
+    """For each centre in turn, the node nearest to it that is not yet a leader.
+
+    This is the paper's rule: "the closest node to the center of the cluster is chosen as the
+    leader of this cluster. If this node is already chosen as leader for another cluster, then
+    the second closest node is selected and so on." Candidates are all nodes (not only the
+    cluster's members, which would make the second sentence void); centres are taken in cluster
+    label order; equal distances go to the lowest node id. O(n k d) time, O(n) extra memory.
+    """
+    n = x.shape[0]
+    taken = np.zeros(n, dtype=bool)
+    out = np.empty(centres.shape[0], dtype=np.int64)
+    for c, centre in enumerate(centres):
+        d2 = np.zeros(n)
+        for j in range(x.shape[1]):
+            diff = x[:, j] - centre[j]
+            d2 += diff * diff
+        d2[taken] = np.inf
+        i = int(np.argmin(d2))  # first minimum: the lowest id among equal distances
+        taken[i] = True
+        out[c] = i
+    return out
+
+
+def _cluster_means(x, labels, k):
+    counts = np.bincount(labels, minlength=k).astype(np.float64)
+    sums = np.stack([np.bincount(labels, weights=x[:, j], minlength=k) for j in range(x.shape[1])], 1)
+    if np.any(counts == 0):
+        raise LeaderlabError("the clustering returned an empty cluster; try another seed or method")
+    return sums / counts[:, None]
+
+
+def _kmeans(x, k, rng, n_init, max_iter):
+    from sklearn.cluster import KMeans
+
+    n_init = check_positive_int(n_init, "n_init")
+    max_iter = check_positive_int(max_iter, "max_iter")
+    km = KMeans(n_clusters=k, n_init=n_init, max_iter=max_iter, random_state=_sklearn_seed(rng))
+    with warnings.catch_warnings():
+        # Fewer distinct points than clusters (duplicate positions): sklearn warns and still
+        # returns k centres; the nearest-node rule then picks distinct leaders regardless.
+        warnings.simplefilter("ignore")
+        km.fit(x)
+    return km
+
+
+def kmeans_leaders(net, k, *, rng, features=None, n_components=None, n_init=1, max_iter=300):
+    """The paper's k-means method: k clusters of the node features, the node nearest each centre.
+
+    Parameters
+    ----------
+    features : {"positions", "spectral"}, optional
+        Default "positions" when the network has them, else "spectral" (see :func:`node_features`).
+    n_components : int, optional
+        Spectral embedding dimension (default k).
+    n_init, max_iter : int
+        Passed to ``sklearn.cluster.KMeans`` (k-means++ initialisation, Lloyd iterations).
+        ``n_init=1`` is scikit-learn's current default for k-means++; scikit-learn before 1.4
+        (as in the paper) defaulted to 10.
+
+    Notes
+    -----
+    Leaders come from :func:`nearest_to_centres`. O(n k) per Lloyd iteration.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from leaderlab import random_geometric_network
+    >>> net = random_geometric_network(50, seed=0)
+    >>> kmeans_leaders(net, 4, rng=np.random.default_rng(0)).size
+    4
+    """
+    x = node_features(net, features, rng=rng, n_components=n_components or k)
+    km = _kmeans(x, k, rng, n_init, max_iter)
+    return np.sort(nearest_to_centres(x, km.cluster_centers_))
+
+
+def kmeans_max_degree_leaders(
+    net, k, *, rng, features=None, n_components=None, n_init=1, max_iter=300, weighted=True
+):
+    """The paper's proposed variant: the k-means clusters, and in each the node of largest degree.
+
+    ``weighted=False`` counts edges. Ties go to the lowest node id.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from leaderlab import random_geometric_network
+    >>> net = random_geometric_network(50, seed=0)
+    >>> kmeans_max_degree_leaders(net, 4, rng=np.random.default_rng(0)).size
+    4
+    """
+    x = node_features(net, features, rng=rng, n_components=n_components or k)
+    labels = _kmeans(x, k, rng, n_init, max_iter).labels_.astype(np.int64)
+    deg = net.degrees if weighted else net.edge_counts
+    if np.unique(labels).size < k:
+        raise LeaderlabError("k-means returned fewer than k non-empty clusters (duplicate positions?)")
+    order = np.lexsort((np.arange(net.n), -deg, labels))
+    first = np.ones(order.size, dtype=bool)
+    first[1:] = labels[order][1:] != labels[order][:-1]
+    return np.sort(order[first]).astype(np.int64)
+
+
+def agglomerative_leaders(net, k, *, rng, features=None, n_components=None, linkage="ward"):
+    """Agglomerative clustering of the node features (scikit-learn, Ward linkage by default),
+    then the node nearest each cluster's mean, as for k-means.
+
+    Deterministic: the seed only enters through a spectral embedding. O(n^2) time and memory.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from leaderlab import random_geometric_network
+    >>> net = random_geometric_network(50, seed=0)
+    >>> agglomerative_leaders(net, 4, rng=np.random.default_rng(0)).size
+    4
+    """
+    from sklearn.cluster import AgglomerativeClustering
+
+    x = node_features(net, features, rng=rng, n_components=n_components or k)
+    labels = AgglomerativeClustering(n_clusters=k, linkage=linkage).fit_predict(x).astype(np.int64)
+    return np.sort(nearest_to_centres(x, _cluster_means(x, labels, k)))
+
+
+def spectral_leaders(net, k, *, rng, features=None, n_components=None, n_init=10):
+    """Spectral clustering with the weights as a precomputed affinity (scikit-learn), then the node
+    nearest each cluster's mean of the node features.
+
+    The paper found it worse than max degree. Labels are assigned by k-means on the embedding with
+    ``n_init`` restarts. A network with no positions uses the spectral embedding as features.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from leaderlab import random_geometric_network
+    >>> net = random_geometric_network(50, seed=0)
+    >>> spectral_leaders(net, 4, rng=np.random.default_rng(0)).size
+    4
+    """
+    from sklearn.cluster import SpectralClustering
+
+    n_init = check_positive_int(n_init, "n_init")
+    sc = SpectralClustering(
+        n_clusters=k, affinity="precomputed", n_init=n_init, random_state=_sklearn_seed(rng)
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "Graph is not fully connected"
+        # scikit-learn's sparse eigensolvers take 32-bit indices only.
+        affinity = net.weights.copy()
+        affinity.indices = affinity.indices.astype(np.int32)
+        affinity.indptr = affinity.indptr.astype(np.int32)
+        labels = sc.fit_predict(affinity).astype(np.int64)
+    x = node_features(net, features, rng=rng, n_components=n_components or k)
+    present = np.unique(labels)
+    if present.size < k:
+        raise LeaderlabError(f"spectral clustering returned {present.size} non-empty clusters, fewer than k == {k}")
+    return np.sort(nearest_to_centres(x, _cluster_means(x, labels, k)))

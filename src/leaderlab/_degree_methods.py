@@ -1,0 +1,55 @@
+"""Selection by a node statistic: uniform random, maximum degree, degree closest to the mean."""
+
+import numpy as np
+
+__all__ = ["random_leaders", "max_degree_leaders", "average_degree_leaders"]
+
+
+def _degrees(net, weighted):
+    return net.degrees if weighted else net.edge_counts.astype(np.float64)
+
+
+def random_leaders(net, k, *, rng):
+    """k nodes drawn uniformly without repetition (the paper's "random leader selection").
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from leaderlab import path_network
+    >>> random_leaders(path_network(10), 3, rng=np.random.default_rng(0)).size
+    3
+    """
+    return np.sort(rng.choice(net.n, size=k, replace=False)).astype(np.int64)
+
+
+def max_degree_leaders(net, k, *, rng, weighted=True):
+    """The k nodes of largest degree (the paper's "max indegree"; the weights are symmetric, so
+    in- and out-degree agree). ``weighted=False`` counts edges instead of summing weights.
+
+    Ties go to the lowest node id (a stable sort of the negated degrees).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from leaderlab import star_network
+    >>> max_degree_leaders(star_network(5), 1, rng=np.random.default_rng(0)).tolist()
+    [0]
+    """
+    deg = _degrees(net, weighted)
+    return np.sort(np.argsort(-deg, kind="stable")[:k]).astype(np.int64)
+
+
+def average_degree_leaders(net, k, *, rng, weighted=True):
+    """The k nodes whose degree is closest to the mean degree (the paper's "average indegree").
+
+    Ties go to the lowest node id.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from leaderlab import star_network
+    >>> average_degree_leaders(star_network(5), 2, rng=np.random.default_rng(0)).tolist()
+    [1, 2]
+    """
+    deg = _degrees(net, weighted)
+    return np.sort(np.argsort(np.abs(deg - deg.mean()), kind="stable")[:k]).astype(np.int64)

@@ -1,0 +1,154 @@
+"""Greedy ascending selection (the paper's "choose k-leader"): a plain reference and a fast version.
+
+Both add, k times, the follower whose promotion to leader maximises the convergence rate, ties to
+the lowest node id (the rule of :mod:`leaderlab._scoring`). They make the same choices; the fast one
+replaces the n fresh eigenvalue computations of a step by one eigendecomposition.
+
+Deleting row and column i from a symmetric ``A = V diag(l) V^T`` (l ascending) leaves a matrix whose
+eigenvalues not shared with A are the roots of the secular equation
+
+    f(mu) = sum_j V[i, j]^2 / (l_j - mu) = 0,
+
+since ``e_i^T (A - mu I)^{-1} e_i = det(A_{-i} - mu I) / det(A - mu I)``. By Cauchy interlacing the
+smallest eigenvalue of ``A_{-i}`` lies in ``[l_1, l_2]``, and f increases from -inf to +inf on that
+interval, so bisection finds it for all candidates at once in O(n^2) per iteration. The degenerate
+cases need no special code: a repeated smallest eigenvalue gives ``l_1 == l_2`` and the interval
+is a point; ``V[i, 1] == 0`` makes l_1 itself an eigenvalue of A_{-i}, and the bisection converges
+to l_1. Follower components without a leader are decided by connectivity, exactly as
+:func:`leaderlab.convergence_rate` decides them: the rate is 0 until every component of the
+network has a leader.
+
+The root carries the rounding of the eigendecomposition (a few ``eps * ||A||``). Whenever another
+candidate comes within ``1e-7 * ||A||`` of the best root, the close candidates are re-scored by the
+exact rate that ``greedy_naive`` uses, so the choice is provably the same; with well-separated
+roots no eigenvalue is recomputed.
+"""
+
+import numpy as np
+import scipy.linalg as la
+
+from ._scoring import (
+    check_dense_size,
+    dense_laplacian,
+    exact_rate,
+    matrix_scale,
+    single_threaded,
+    tie_tol,
+)
+
+__all__ = ["greedy_leaders", "greedy_naive_leaders", "secular_smallest", "greedy_with_stats", "MAX_N", "MAX_N_NAIVE"]
+
+MAX_N = 3000
+MAX_N_NAIVE = 400
+# Roots closer to the best than this (times the matrix scale) are re-scored exactly.
+VERIFY_RTOL = 1e-7
+_BISECTION_STEPS = 80
+
+
+def _choose(ids, rates, tol):
+    """The lowest id among the rates within tol of the maximum (ids ascending)."""
+    return int(ids[np.flatnonzero(rates >= rates.max() - tol)[0]])
+
+
+@single_threaded
+def greedy_naive_leaders(net, k, *, rng):
+    """Greedy selection as the paper describes it: every candidate scored by a fresh eigenvalue.
+
+    O(k n^4): k steps, n candidates, an O(n^3) eigenvalue each. The reference for ``greedy``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from leaderlab import path_network
+    >>> greedy_naive_leaders(path_network(5), 1, rng=np.random.default_rng(0)).tolist()
+    [2]
+    """
+    check_dense_size(net, "greedy_naive", MAX_N_NAIVE)
+    tol = tie_tol(net)
+    leaders = []
+    for _ in range(k):
+        cand = np.setdiff1d(np.arange(net.n), leaders)
+        rates = np.array([exact_rate(net, leaders + [int(i)]) for i in cand])
+        leaders.append(_choose(cand, rates, tol))
+    return np.sort(np.array(leaders, dtype=np.int64))
+
+
+def secular_smallest(l, w):
+    """Smallest root in ``[l[0], l[1]]`` of ``sum_j w[:, j] / (l[j] - mu)``, for every row of w.
+
+    ``l`` ascending (length >= 2), ``w >= 0`` of shape (m, len(l)). This is the smallest
+    eigenvalue of ``A`` with row and column i deleted when ``w[i] = V[i, :]**2``.
+    """
+    lo = np.full(w.shape[0], l[0])
+    hi = np.full(w.shape[0], l[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(_BISECTION_STEPS):
+            mid = 0.5 * (lo + hi)
+            f = (w / (l[None, :] - mid[:, None])).sum(axis=1)
+            # f < 0 (or nan from 0/0 at a pole of zero weight, which only arises once the
+            # interval has shrunk to rounding) means the root is above mid.
+            up = ~(f >= 0)
+            lo = np.where(up, mid, lo)
+            hi = np.where(up, hi, mid)
+            if np.all(hi - lo <= 4 * np.finfo(float).eps * np.maximum(np.abs(hi), 1e-300)):
+                break
+    return 0.5 * (lo + hi)
+
+
+def greedy_leaders(net, k, *, rng):
+    """Greedy selection with the choices of ``greedy_naive``, in O(k n^3).
+
+    Per step one dense eigendecomposition of the current L_FF (the full Laplacian before the first
+    leader) and the secular equation for every candidate (see the module docstring).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from leaderlab import path_network
+    >>> greedy_leaders(path_network(9), 3, rng=np.random.default_rng(0)).tolist()
+    [1, 4, 7]
+    """
+    return greedy_with_stats(net, k)[0]
+
+
+@single_threaded
+def greedy_with_stats(net, k):
+    """``greedy`` returning ``(leaders, {"verified": exact re-scorings})``."""
+    check_dense_size(net, "greedy", MAX_N)
+    n = net.n
+    tol = tie_tol(net)
+    margin = VERIFY_RTOL * matrix_scale(net)
+    dense = dense_laplacian(net)
+    comps = net.components
+    ncomp = int(comps.max()) + 1
+    covered = np.zeros(ncomp, dtype=bool)
+    is_leader = np.zeros(n, dtype=bool)
+    leaders = []
+    n_verified = 0
+    for _ in range(k):
+        f = np.flatnonzero(~is_leader)
+        uncovered = np.flatnonzero(~covered)
+        # After promoting i, the rate is positive iff no component other than i's lacks a leader.
+        if uncovered.size == 0:
+            positive = np.ones(f.size, dtype=bool)
+        elif uncovered.size == 1:
+            positive = comps[f] == uncovered[0]
+        else:
+            positive = np.zeros(f.size, dtype=bool)
+        approx = np.zeros(f.size)
+        if positive.any():
+            lam, vec = la.eigh(dense[np.ix_(f, f)], check_finite=False)
+            approx[positive] = secular_smallest(lam, vec[positive] ** 2)
+        near = np.flatnonzero(approx >= approx.max() - tol - margin)
+        if near.size == 1:
+            choice = int(f[near[0]])
+        else:
+            exact = np.array([
+                exact_rate(net, leaders + [int(f[j])]) if positive[j] else 0.0 for j in near
+            ])
+            n_verified += int(positive[near].sum())
+            choice = _choose(f[near], exact, tol)
+        leaders.append(choice)
+        is_leader[choice] = True
+        covered[comps[choice]] = True
+    return np.sort(np.array(leaders, dtype=np.int64)), {"verified": n_verified}

@@ -1,0 +1,103 @@
+"""Local search by swaps: start from another method's leaders, swap while the rate improves."""
+
+import numpy as np
+
+from ._errors import LeaderlabError
+from ._scoring import (
+    CHOLESKY_RTOL,
+    check_dense_size,
+    covers_components,
+    dense_laplacian,
+    exact_rate,
+    is_above,
+    matrix_scale,
+    single_threaded,
+    submatrix,
+    tie_tol,
+)
+from ._validation import check_leaders, check_positive_int
+
+__all__ = ["local_search_leaders", "MAX_N"]
+
+MAX_N = 2000
+
+
+@single_threaded
+def _improve(net, leaders, max_passes):
+    tol = tie_tol(net)
+    margin = CHOLESKY_RTOL * matrix_scale(net)
+    dense = dense_laplacian(net)
+    n = net.n
+    current = list(int(v) for v in leaders)
+    rate = exact_rate(net, current)
+    for _ in range(max_passes):
+        improved = False
+        for pos in range(len(current)):
+            is_leader = np.zeros(n, dtype=bool)
+            is_leader[current] = True
+            for f in np.flatnonzero(~is_leader):
+                trial = current.copy()
+                trial[pos] = int(f)
+                if not covers_components(net, trial):
+                    continue  # rate 0: never an improvement
+                mask = np.ones(n, dtype=bool)
+                mask[trial] = False
+                # Accept only a gain beyond the tie tolerance (so the search ends); a failed
+                # Cholesky factorisation proves the swap cannot give one.
+                threshold = rate + tol - margin
+                if threshold > 0 and not is_above(submatrix(dense, np.flatnonzero(mask)), threshold):
+                    continue
+                new_rate = exact_rate(net, trial)
+                if new_rate > rate + tol:
+                    current, rate, improved = trial, new_rate, True
+                    break
+            if improved:
+                break
+        if not improved:
+            break
+    return np.sort(np.array(current, dtype=np.int64)), rate
+
+
+def local_search_leaders(net, k, *, rng, start="kmeans", start_options=None, max_passes=1000):
+    """Swap a leader with a follower while the convergence rate improves (first improvement).
+
+    Parameters
+    ----------
+    start : str, callable or sequence of int
+        The starting leaders: a method of :data:`leaderlab.METHODS` (run with the same generator),
+        a callable of the same signature, or k node ids.
+    start_options : dict, optional
+        Options of the starting method.
+    max_passes : int
+        At most this many accepted swaps.
+
+    Notes
+    -----
+    Swaps are tried leader by leader (in increasing id), follower by follower (increasing id); the
+    first swap that raises the rate by more than the tie tolerance is taken and the scan restarts.
+    Each trial swap costs one Cholesky factorisation of ``L_FF - (rate) I`` (O(n^3 / 3)), which
+    proves most swaps worse without an eigenvalue; only the winners get an eigenvalue. The result
+    is a swap-local optimum and its rate is never below the start's.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from leaderlab import path_network
+    >>> local_search_leaders(path_network(9), 3, rng=np.random.default_rng(0), start=[0, 1, 2]).tolist()
+    [1, 4, 7]
+    """
+    from ._selection import select_leaders
+
+    check_dense_size(net, "local_search", MAX_N)
+    max_passes = check_positive_int(max_passes, "max_passes")
+    if isinstance(start, str) or callable(start):
+        if start == "local_search":
+            raise LeaderlabError("start == 'local_search' would recurse; start from another method")
+        leaders = select_leaders(net, k, start, seed=rng, **(start_options or {}))
+    else:
+        if start_options:
+            raise LeaderlabError("start_options needs start to be a method, not a leader list")
+        leaders = check_leaders(start, net.n)
+        if leaders.size != k:
+            raise LeaderlabError(f"start has {leaders.size} leaders, but k == {k}")
+    return _improve(net, leaders, max_passes)[0]

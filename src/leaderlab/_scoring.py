@@ -1,0 +1,140 @@
+"""Scoring leader sets on one network: the exact rate, the tie rule, and a Cholesky rejection test.
+
+Every selection method that compares leader sets by their convergence rate goes through this
+module, so that they all share one definition of "better" and one tie rule:
+
+- the rate of a set is ``lambda_min(L_FF)`` from dense LAPACK on a submatrix of the cached dense
+  Laplacian, and exactly ``0.0`` when some follower component has no leader;
+- two rates closer than ``tie_tol(net)`` (``1e-10`` times a bound on ``||L||_2``) are a tie, and a tie
+  goes to the lowest node id (for sets: the lexicographically smallest sorted set). Rates that
+  agree to ten digits relative to the matrix scale are equal up to the rounding of the eigensolvers
+  themselves, so a strict float comparison would let the last bits of LAPACK pick the leaders.
+"""
+
+import numpy as np
+from scipy.linalg.lapack import dpotrf
+
+from ._convergence_rate import _dense_laplacian, smallest_eigenvalue_dense
+from ._errors import LeaderlabError
+
+__all__ = [
+    "TIE_RTOL",
+    "check_dense_size",
+    "dense_laplacian",
+    "matrix_scale",
+    "tie_tol",
+    "exact_rate",
+    "is_above",
+    "covers_components",
+    "single_threaded_blas",
+    "single_threaded",
+]
+
+# Rates closer than TIE_RTOL * matrix_scale(net) are ties (see the module docstring).
+TIE_RTOL = 1e-10
+# A Cholesky test at shift s certifies lambda_min > s only up to a backward error of about
+# n * eps * ||A||; tests are run at a shift lowered by this much more (relative to the scale), far
+# above that error, so that a rejected set is certainly below the threshold.
+CHOLESKY_RTOL = 1e-9
+
+
+def single_threaded_blas():
+    """A context in which BLAS/LAPACK use one thread.
+
+    The dense methods factorise thousands of matrices of a few hundred rows; at that size threads
+    cost more in synchronisation than they save, and on a busy machine a two-thread OpenBLAS ran
+    a 90 x 90 eigenvalue ten times slower than one thread (measured in BENCHMARKS.md's machine).
+    """
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def single_threaded(fn):
+    """Decorator: run ``fn`` inside :func:`single_threaded_blas`."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with single_threaded_blas():
+            return fn(*args, **kwargs)
+
+    return wrapper
+
+
+def dense_laplacian(net):
+    """The dense Laplacian, cached on the network (read-only)."""
+    return _dense_laplacian(net)
+
+
+def matrix_scale(net):
+    """``2 * max weighted degree``: an upper bound on ``||L||_2`` (Gershgorin), 0 with no edges."""
+    return 2.0 * float(net.degrees.max()) if net.n else 0.0
+
+
+def tie_tol(net):
+    """Rates of ``net`` closer than this are ties."""
+    return TIE_RTOL * matrix_scale(net)
+
+
+def check_dense_size(net, method, max_n):
+    """Raise LeaderlabError when a dense method is asked for a network above its size limit."""
+    if max_n is not None and net.n > max_n:
+        raise LeaderlabError(
+            f"method {method!r} needs dense O(n^3) eigenvalue work: n == {net.n} is above its "
+            f"limit of {max_n} nodes; use a method without a size limit (random, max_degree, "
+            "average_degree, kmeans)"
+        )
+
+
+def covers_components(net, leaders):
+    """True when every connected component of ``net`` holds a leader.
+
+    In a network whose components all hold a leader, every follower component has an edge to a
+    leader (an edge leaving it must end at a leader), so this is exactly "no leaderless
+    followers" and the rate is positive.
+    """
+    comps = net.components
+    ncomp = int(comps.max()) + 1 if net.n else 0
+    if ncomp <= 1:
+        return True
+    return np.unique(comps[np.asarray(leaders)]).size == ncomp
+
+
+def followers_mask(n, leaders):
+    mask = np.ones(n, dtype=bool)
+    mask[np.asarray(leaders, dtype=np.int64)] = False
+    return mask
+
+
+def exact_rate(net, leaders, *, eig=smallest_eigenvalue_dense):
+    """``lambda_min(L_FF)`` by dense LAPACK, or exactly 0.0 with a leaderless follower component.
+
+    ``eig`` maps a dense symmetric matrix to its smallest eigenvalue; every method that compares
+    rates uses the default, the benchmarks pass ``numpy.linalg.eigvalsh`` for the plain baseline.
+    """
+    if not covers_components(net, leaders):
+        return 0.0
+    f = np.flatnonzero(followers_mask(net.n, leaders))
+    return float(eig(submatrix(dense_laplacian(net), f)))
+
+
+def submatrix(dense, idx):
+    """``dense[np.ix_(idx, idx)]`` as a new C-ordered array (two takes are faster than ix_)."""
+    return dense.take(idx, axis=0).take(idx, axis=1)
+
+
+def is_above(a, shift):
+    """True when ``a - shift * I`` is positive definite (its Cholesky factorisation succeeds).
+
+    ``a`` is a dense symmetric matrix that may be overwritten. True means ``lambda_min(a) > shift``
+    up to the factorisation's backward error; callers lower ``shift`` by ``CHOLESKY_RTOL`` times the
+    scale before concluding "below".
+    """
+    a.ravel()[:: a.shape[0] + 1] -= shift
+    # The transpose of a C-ordered symmetric matrix is the same matrix in Fortran order, which
+    # LAPACK factorises in place without a copy.
+    _, info = dpotrf(a.T, lower=1, clean=0, overwrite_a=1)
+    if info < 0:  # pragma: no cover - an illegal argument is a bug here, not a property of a
+        raise RuntimeError(f"dpotrf argument {-info} is illegal")
+    return info == 0

@@ -1,0 +1,335 @@
+"""Search over k-subsets: "huge random selection" (sampled) and the exhaustive optimum.
+
+Subsets are numbered 0..C(n, k)-1 in lexicographic order of their sorted elements. A rank is
+unranked by walking the positions: at position j, element x is skipped over as long as the rank
+is at least the number of subsets that put x there, C(n - 1 - x, k - 1 - j). With the prefix sums
+of those counts this is one binary search per position, vectorised over many ranks in int64 when
+the counts fit, and in Python integers otherwise (C(100, 50) ~ 1e29 does not fit in 64 bits).
+
+Scoring many subsets is made fast without changing the answer:
+
+1. a cheap upper bound on every subset's rate, the Rayleigh quotient of a few fixed smooth test
+   vectors zeroed on the leaders (``lambda_min(L_FF) <= x^T L_FF x / x^T x`` for any x), orders
+   the subsets from most to least promising and ends the search once the bound is below the
+   best rate found (every remaining subset is then certainly worse);
+2. a subset that passes is rejected when the Cholesky factorisation of ``L_FF - s I`` fails at a
+   shift s just below the best rate so far: that proves ``lambda_min(L_FF) < best`` in O(n^3 / 3)
+   without an eigenvalue computation;
+3. only the few that survive get their eigenvalue, by the same function a plain search uses.
+
+Both the pruned and the plain search return the maximum rate with the tie rule of
+:mod:`leaderlab._scoring`: among sets within ``tie_tol`` of the best, the lexicographically
+smallest. The rule does not depend on the order the sets are visited in, so pruning and
+reordering cannot change the pick.
+"""
+
+import bisect
+import math
+
+import numpy as np
+
+from ._errors import LeaderlabError
+from ._scoring import (
+    CHOLESKY_RTOL,
+    check_dense_size,
+    dense_laplacian,
+    exact_rate,
+    is_above,
+    matrix_scale,
+    single_threaded,
+    submatrix,
+    tie_tol,
+)
+from ._validation import check_positive_int
+
+__all__ = [
+    "unrank",
+    "draw_ranks",
+    "search_subsets",
+    "search_subsets_plain",
+    "huge_random_leaders",
+    "exhaustive_leaders",
+]
+
+MAX_N = 2000
+# Ranks are unranked in chunks of this many, so exhaustive search runs in bounded memory.
+CHUNK = 1 << 15
+_INT64_SAFE = 1 << 62
+
+
+def _prefix_counts(n, k):
+    """P[j][x] = number of subsets whose element at position j is < x given the previous element
+    is before 0, i.e. sum_{y < x} C(n - 1 - y, k - 1 - j), for x = 0..n (Python ints)."""
+    out = []
+    for j in range(k):
+        acc, row = 0, [0]
+        for y in range(n):
+            acc += math.comb(n - 1 - y, k - 1 - j)
+            row.append(acc)
+        out.append(row)
+    return out
+
+
+def unrank(ranks, n, k):
+    """The subsets of the given lexicographic ranks, as a (len(ranks), k) int64 array.
+
+    Parameters
+    ----------
+    ranks : sequence of int
+        Ranks in ``0..C(n, k) - 1`` (Python ints of any size, or an int64 array).
+
+    Examples
+    --------
+    >>> unrank([0, 1, 9], 5, 3).tolist()
+    [[0, 1, 2], [0, 1, 3], [2, 3, 4]]
+    """
+    prefix = _prefix_counts(n, k)
+    total = prefix[0][n]
+    m = len(ranks)
+    out = np.empty((m, k), dtype=np.int64)
+    if m == 0:
+        return out
+    if max(row[n] for row in prefix) < _INT64_SAFE:
+        r = np.asarray(ranks, dtype=np.int64).copy()
+        if r.min() < 0 or r.max() >= total:
+            raise LeaderlabError(f"ranks must be in 0..{total - 1}")
+        lo = np.zeros(m, dtype=np.int64)
+        for j in range(k):
+            p = np.asarray(prefix[j], dtype=np.int64)
+            base = p[lo]
+            x = np.searchsorted(p, r + base, side="right") - 1
+            r -= p[x] - base
+            out[:, j] = x
+            lo = x + 1
+        return out
+    for i, rank in enumerate(ranks):
+        rank = int(rank)
+        if not 0 <= rank < total:
+            raise LeaderlabError(f"ranks must be in 0..{total - 1}")
+        lo = 0
+        for j in range(k):
+            p = prefix[j]
+            base = p[lo]
+            x = bisect.bisect_right(p, rank + base) - 1
+            rank -= p[x] - base
+            out[i, j] = x
+            lo = x + 1
+    return out
+
+
+def draw_ranks(total, samples, rng):
+    """``samples`` independent uniform integers in ``0..total - 1`` (``total`` a Python int).
+
+    Uses ``rng.integers`` when ``total`` fits in int64; above, rejection sampling on random bytes
+    (each draw accepted with probability > 1/2), so the result is exactly uniform.
+    """
+    if total < 2**63:
+        return rng.integers(0, total, size=samples, dtype=np.int64)
+    bits = total.bit_length()
+    nbytes = (bits + 7) // 8
+    out = []
+    while len(out) < samples:
+        v = int.from_bytes(rng.bytes(nbytes), "little") >> (8 * nbytes - bits)
+        if v < total:
+            out.append(v)
+    return out
+
+
+def _rank_chunks(total, rng, samples):
+    """Yield rank chunks: every rank when total <= samples, else the unique sampled ranks."""
+    if samples is None or total <= samples:
+        for start in range(0, total, CHUNK):
+            yield np.arange(start, min(total, start + CHUNK), dtype=np.int64)
+        return
+    ranks = draw_ranks(total, samples, rng)
+    # Duplicate draws score the same set twice and cannot change the pick.
+    if isinstance(ranks, np.ndarray):
+        ranks = np.unique(ranks)
+    else:
+        ranks = sorted(set(ranks))
+    for start in range(0, len(ranks), CHUNK):
+        yield ranks[start:start + CHUNK]
+
+
+class _Best:
+    """The running maximum and every set within the tie tolerance of it."""
+
+    def __init__(self, tol):
+        self.tol = tol
+        self.rate = -np.inf
+        self.near = {}
+
+    def offer(self, subset, rate):
+        if rate > self.rate:
+            self.rate = rate
+            self.near = {s: r for s, r in self.near.items() if r >= rate - self.tol}
+        if rate >= self.rate - self.tol:
+            self.near[tuple(int(v) for v in subset)] = rate
+
+    def pick(self):
+        return np.array(min(self.near), dtype=np.int64), self.rate
+
+
+class _Bounds:
+    """Upper bounds on lambda_min(L_FF) for many leader sets at once, from fixed test vectors.
+
+    The vectors are the columns of ``(L + alpha I)^{-1}`` at a few node "centres" (smooth bumps
+    that decay away from the centre) and the constant vector. For a vector x zeroed on the
+    leaders S, ``x^T L x = q - 2 sum_{s in S} x_s (L x)_s + x_S^T L_SS x_S``, so each set's bounds
+    cost O(k^2 m) for m vectors.
+    """
+
+    def __init__(self, dense, m_max=40):
+        n = dense.shape[0]
+        scale = max(float(np.abs(dense).sum(axis=1).max()), 1e-300)
+        # alpha near a typical rate makes the bumps about the size of the region one leader
+        # serves; 1 / n of the scale is in that range for the networks studied here.
+        alpha = scale / max(n, 1) + 1e-300
+        centres = np.linspace(0, n - 1, num=min(n, m_max)).round().astype(np.int64)
+        centres = np.unique(centres)
+        rhs = np.zeros((n, centres.size))
+        rhs[centres, np.arange(centres.size)] = 1.0
+        b = np.linalg.solve(dense + alpha * np.eye(n), rhs)
+        b = np.concatenate([b, np.ones((n, 1))], axis=1)
+        b /= np.linalg.norm(b, axis=0)
+        self.b = b
+        self.lb = dense @ b
+        self.q = np.einsum("ij,ij->j", b, self.lb)
+        self.dense = dense
+        self.error = 1e-12 * scale
+
+    def __call__(self, subsets):
+        bs = self.b[subsets]  # (s, k, m)
+        lbs = self.lb[subsets]
+        lss = self.dense[subsets[:, :, None], subsets[:, None, :]]  # (s, k, k)
+        num = self.q - 2 * np.einsum("skm,skm->sm", bs, lbs) + np.einsum("skm,skm->sm", bs, lss @ bs)
+        den = 1.0 - np.einsum("skm,skm->sm", bs, bs)
+        # Only vectors that keep most of their mass on the followers give a reliable quotient.
+        ok = den > 0.25
+        bound = np.where(ok, num / np.where(ok, den, 1.0), np.inf)
+        return bound.min(axis=1) + self.error
+
+
+@single_threaded
+def search_subsets(net, chunks, k, *, prune=True, incumbent=None):
+    """The best leader set among the sets of the given rank chunks (see the module docstring).
+
+    Returns ``(leaders, rate, n_eigenvalues)``; ``n_eigenvalues`` counts the eigenvalue
+    computations that pruning did not avoid.
+    """
+    n = net.n
+    tol = tie_tol(net)
+    margin = CHOLESKY_RTOL * matrix_scale(net)
+    best = _Best(tol)
+    dense = dense_laplacian(net)
+    comps = net.components
+    ncomp = int(comps.max()) + 1
+    bounds = _Bounds(dense) if prune else None
+    n_eig = 0
+    if incumbent is not None:
+        best.offer(incumbent, exact_rate(net, incumbent))
+        n_eig += 1
+    for ranks in chunks:
+        subsets = unrank(ranks, n, k)
+        if ncomp > 1:
+            hit = np.zeros((subsets.shape[0], ncomp), dtype=bool)
+            hit[np.arange(subsets.shape[0])[:, None], comps[subsets]] = True
+            covered = hit.all(axis=1)
+        else:
+            covered = np.ones(subsets.shape[0], dtype=bool)
+        for s in subsets[~covered]:
+            best.offer(s, 0.0)  # a leaderless component: the rate is exactly 0
+        subsets = subsets[covered]
+        if prune and subsets.shape[0]:
+            ub = bounds(subsets)
+            order = np.argsort(-ub, kind="stable")
+            subsets, ub = subsets[order], ub[order]
+        mask = np.ones(n, dtype=bool)
+        for i, s in enumerate(subsets):
+            threshold = best.rate - tol - margin
+            if prune and np.isfinite(best.rate):
+                if ub[i] < threshold:
+                    break  # sorted by bound: every remaining set is below the best
+                mask[:] = True
+                mask[s] = False
+                f = np.flatnonzero(mask)
+                if threshold > 0 and not is_above(submatrix(dense, f), threshold):
+                    continue  # lambda_min <= threshold: certainly below the best
+            best.offer(s, exact_rate(net, s))
+            n_eig += 1
+    leaders, rate = best.pick()
+    return leaders, rate, n_eig
+
+
+@single_threaded
+def search_subsets_plain(net, chunks, k, *, eig=np.linalg.eigvalsh):
+    """Reference search: one eigenvalue computation (``eig(L_FF)[0]`` by default, numpy's
+    ``eigvalsh``) per set, the same tie rule. For tests and benchmarks."""
+    best = _Best(tie_tol(net))
+
+    def smallest(a):
+        return eig(a)[0]
+
+    for ranks in chunks:
+        for s in unrank(ranks, net.n, k):
+            best.offer(s, exact_rate(net, s, eig=smallest))
+    return best.pick()
+
+
+def _check(net, k, method):
+    check_dense_size(net, method, MAX_N)
+
+
+def huge_random_leaders(net, k, *, rng, samples=10_000, prune=True):
+    """The paper's "huge random selection": the best of ``samples`` uniformly drawn k-subsets.
+
+    Each draw is a uniform index in ``0..C(n, k) - 1`` (Python integers, exact for any n, k),
+    unranked in lexicographic order; the subset of largest convergence rate is kept (ties: the
+    lexicographically smallest). When ``C(n, k) <= samples`` every subset is scored, so the
+    answer is the exact optimum. ``prune=False`` scores every draw by an eigenvalue (same pick,
+    slower).
+
+    Notes
+    -----
+    O(samples n^3) in the worst case; pruning (module docstring) computes only a few eigenvalues.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from leaderlab import path_network
+    >>> huge_random_leaders(path_network(9), 3, rng=np.random.default_rng(0)).tolist()
+    [1, 4, 7]
+    """
+    _check(net, k, "huge_random")
+    samples = check_positive_int(samples, "samples")
+    total = math.comb(net.n, k)
+    chunks = _rank_chunks(total, rng, samples)
+    return search_subsets(net, chunks, k, prune=bool(prune))[0]
+
+
+def exhaustive_leaders(net, k, *, rng, max_sets=10_000_000, prune=True):
+    """The exact optimum: the k-subset of largest convergence rate among all C(n, k).
+
+    Ties go to the lexicographically smallest set. Refuses (``LeaderlabError``) when
+    ``C(n, k) > max_sets``. The greedy set is scored first, so that pruning bites from the start.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from leaderlab import ring_network
+    >>> exhaustive_leaders(ring_network(12), 3, rng=np.random.default_rng(0)).tolist()
+    [0, 4, 8]
+    """
+    from ._greedy import greedy_leaders
+
+    _check(net, k, "exhaustive")
+    max_sets = check_positive_int(max_sets, "max_sets")
+    total = math.comb(net.n, k)
+    if total > max_sets:
+        raise LeaderlabError(
+            f"exhaustive search over C({net.n}, {k}) == {total:.3g} sets is above "
+            f"max_sets == {max_sets:.3g}; raise max_sets or use huge_random, greedy or local_search"
+        )
+    incumbent = greedy_leaders(net, k, rng=rng) if prune else None
+    return search_subsets(net, _rank_chunks(total, rng, None), k, prune=bool(prune), incumbent=incumbent)[0]
+
