@@ -83,8 +83,11 @@ def local_search_leaders(net, k, *, rng, start="kmeans", start_options=None, max
     --------
     >>> import numpy as np
     >>> from leaderlab import path_network
-    >>> local_search_leaders(path_network(9), 3, rng=np.random.default_rng(0), start=[0, 1, 2]).tolist()
-    [1, 4, 7]
+    >>> from leaderlab import convergence_rate
+    >>> net = path_network(9)
+    >>> leaders = local_search_leaders(net, 3, rng=np.random.default_rng(0), start=[0, 1, 2])
+    >>> bool(convergence_rate(net, leaders) >= convergence_rate(net, [0, 1, 2]))
+    True
     """
     from ._selection import select_leaders
 

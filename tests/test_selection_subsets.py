@@ -1,0 +1,95 @@
+"""Subset search: lexicographic unranking, uniform big-integer ranks, pruning never changes the pick."""
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+import leaderlab as ll
+from leaderlab import select_leaders
+from leaderlab._subset_search import _rank_chunks, draw_ranks, search_subsets, search_subsets_plain, unrank
+
+
+def reference_unrank(rank, n, k):
+    """Textbook lexicographic unranking, one element at a time."""
+    out, x = [], 0
+    for j in range(k):
+        while math.comb(n - 1 - x, k - 1 - j) <= rank:
+            rank -= math.comb(n - 1 - x, k - 1 - j)
+            x += 1
+        out.append(x)
+        x += 1
+    return out
+
+
+@pytest.mark.parametrize("n,k", [(1 + 1, 1), (7, 3), (8, 1), (6, 5), (9, 4)])
+def test_unrank_matches_itertools_order(n, k):
+    every = np.array(list(itertools.combinations(range(n), k)))
+    assert np.array_equal(unrank(np.arange(math.comb(n, k)), n, k), every)
+    assert np.array_equal(unrank(list(range(math.comb(n, k))), n, k), every)
+
+
+def test_unrank_python_integers_beyond_64_bits():
+    n, k = 100, 50
+    total = math.comb(n, k)
+    assert total > 2**64
+    assert unrank([0], n, k)[0].tolist() == list(range(50))
+    assert unrank([total - 1], n, k)[0].tolist() == list(range(50, 100))
+    for rank in draw_ranks(total, 20, np.random.default_rng(0)):
+        assert unrank([rank], n, k)[0].tolist() == reference_unrank(rank, n, k)
+    # Both code paths (int64 and Python ints) agree where both apply.
+    ranks = np.random.default_rng(1).integers(0, math.comb(60, 8), size=50)
+    assert all(unrank(ranks, 60, 8)[i].tolist() == reference_unrank(int(r), 60, 8) for i, r in enumerate(ranks))
+
+
+def test_draw_ranks_uniform_in_range():
+    total = 3 * 2**70 + 12345
+    ranks = draw_ranks(total, 6000, np.random.default_rng(2))
+    assert all(0 <= r < total for r in ranks)
+    frac = np.mean([r < total // 3 for r in ranks])
+    assert abs(frac - 1 / 3) < 0.03
+    top = np.array([r * 8 // total for r in ranks])
+    assert np.all(np.abs(np.bincount(top, minlength=8) - 750) < 120)
+    small = draw_ranks(10, 5000, np.random.default_rng(3))
+    assert np.all(np.abs(np.bincount(small, minlength=10) - 500) < 100)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_pruned_search_picks_what_the_plain_search_picks(seed):
+    net = ll.random_geometric_network(40, seed=seed)
+    k = 4
+    total = math.comb(40, k)
+    pruned, rate, n_eig = search_subsets(net, _rank_chunks(total, np.random.default_rng(seed), 400), k)
+    plain, plain_rate = search_subsets_plain(net, _rank_chunks(total, np.random.default_rng(seed), 400), k)
+    assert np.array_equal(pruned, plain)
+    assert rate == pytest.approx(plain_rate, rel=1e-11)
+    assert n_eig < 100  # pruning avoided most eigenvalues
+    unpruned = select_leaders(net, k, "huge_random", seed=seed, samples=400, prune=False)
+    assert np.array_equal(unpruned, select_leaders(net, k, "huge_random", seed=seed, samples=400))
+
+
+def test_pruning_with_exact_ties():
+    # A ring: rotations of the optimum have equal rates up to rounding; the pick is the lowest.
+    net = ll.ring_network(15)
+    chunks = lambda: _rank_chunks(math.comb(15, 3), None, None)  # noqa: E731
+    pruned = search_subsets(net, chunks(), 3)[0]
+    plain = search_subsets_plain(net, chunks(), 3)[0]
+    assert pruned.tolist() == plain.tolist() == [0, 5, 10]
+
+
+def test_huge_random_on_disconnected_network_covers_components():
+    net = ll.Network(np.kron(np.eye(3), ll.ring_network(5).weights.toarray()))
+    got = select_leaders(net, 3, "huge_random", seed=0, samples=1000)  # C(15, 3) = 455: all
+    assert ll.convergence_rate(net, got) > 0
+    assert got.tolist() == select_leaders(net, 3, "exhaustive").tolist() == [0, 5, 10]
+
+
+def test_huge_random_beats_random_and_uses_its_seed():
+    net = ll.random_geometric_network(60, seed=9)
+    a = select_leaders(net, 6, "huge_random", seed=1, samples=300)
+    b = select_leaders(net, 6, "huge_random", seed=2, samples=300)
+    assert np.array_equal(a, select_leaders(net, 6, "huge_random", seed=1, samples=300))
+    assert not np.array_equal(a, b)
+    r = ll.convergence_rate(net, a)
+    assert all(r >= ll.convergence_rate(net, select_leaders(net, 6, "random", seed=s)) for s in range(20))
