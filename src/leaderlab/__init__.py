@@ -20,6 +20,7 @@ from ._io import load_network, save_network
 from ._grounded_laplacian import grounded_laplacian, laplacian, leaderless_followers, limit_state
 from ._convergence_rate import convergence_rate
 from ._selection import METHOD_INFO, METHODS, select_leaders
+from ._simulate import MODELS, SimulationResult, convergence_time, simulate
 
 try:
     __version__ = _version("leaderlab")
@@ -46,4 +47,8 @@ __all__ = [
     "select_leaders",
     "METHODS",
     "METHOD_INFO",
+    "simulate",
+    "convergence_time",
+    "SimulationResult",
+    "MODELS",
 ]

@@ -1,0 +1,105 @@
+"""``leaderlab simulate``: one consensus run and its convergence time."""
+
+from ._common import check_output_path, leader_list, load, positive_float, positive_int, print_json
+
+ORDER = 30
+
+
+def register(sub):
+    from .._simulate import MODELS
+
+    p = sub.add_parser(
+        "simulate",
+        help="run the consensus dynamics and report the convergence time",
+        description="Leaders stay put, followers start at their positions and move by the "
+        "consensus protocol until their deviation from the limit state is within --error "
+        "(Definition 1 of the paper).",
+    )
+    p.add_argument("network", help="network file (with positions)")
+    who = p.add_mutually_exclusive_group(required=True)
+    who.add_argument("--leaders", type=leader_list, help="comma-separated leader ids, e.g. 3,17")
+    who.add_argument("--method", help="choose the leaders with this selection method (with -k)")
+    p.add_argument("-k", type=positive_int, help="number of leaders for --method")
+    p.add_argument("--model", choices=MODELS, default="euler", help="dynamics model (default euler)")
+    p.add_argument("--error", type=positive_float, default=5e-10, help="convergence error, m (default 5e-10)")
+    p.add_argument("--dt", type=positive_float, default=1e-3, help="time step, s (default 0.001)")
+    p.add_argument("--max-steps", type=positive_int, default=2_000_000, help="step budget (default 2e6)")
+    p.add_argument("--criterion", choices=["per_axis", "norm"], default="per_axis")
+    p.add_argument("--v-max", type=positive_float, default=None, help="saturated: speed cap, m/s (default 0.154)")
+    p.add_argument("--cap", choices=["norm", "per_axis"], default=None, help="saturated: how the cap applies")
+    p.add_argument("--seed", type=int, default=None, help="seed for --method and epuck2 headings")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--plot", metavar="PNG", help="draw the trajectories to this image file")
+    p.add_argument("--record-every", type=positive_int, default=None,
+                   help="steps between recorded states for --plot (default: about 500 frames)")
+    p.set_defaults(func=_simulate)
+
+
+def _simulate(args):
+    import numpy as np
+
+    from .._errors import LeaderlabError
+    from .._simulate import simulate
+
+    if args.plot:
+        check_output_path(args.plot)
+    net = load(args.network)
+    if args.method is not None:
+        if args.k is None:
+            raise LeaderlabError("--method needs -k, the number of leaders")
+        from .._selection import select_leaders
+
+        leaders = select_leaders(net, args.k, method=args.method, seed=args.seed)
+    else:
+        if args.k is not None:
+            raise LeaderlabError("-k goes with --method, not with --leaders")
+        leaders = args.leaders
+    options = {}
+    if args.v_max is not None or args.cap is not None:
+        if args.model != "saturated":
+            raise LeaderlabError("--v-max and --cap apply to --model saturated only")
+        if args.v_max is not None:
+            options["v_max"] = args.v_max
+        if args.cap is not None:
+            options["cap"] = args.cap
+    common = dict(model=args.model, error=args.error, dt=args.dt, max_steps=args.max_steps,
+                  criterion=args.criterion, seed=args.seed, **options)
+    result = simulate(net, leaders, **common)
+    if args.plot:
+        every = args.record_every or max(1, (result.steps or int(result.time / args.dt) or 1) // 500)
+        traced = simulate(net, leaders, record_every=every, **common)
+        _plot(traced, net, args.plot)
+    summary = {
+        "leaders": np.asarray(result.leaders).tolist(), "model": result.model,
+        "converged": result.converged, "time": result.time, "steps": result.steps,
+        "rate": result.rate, "max_speed": result.max_speed, "reason": result.reason,
+        "params": result.params,
+    }
+    if args.json:
+        print_json(summary)
+        return 0
+    print(f"leaders    {','.join(map(str, summary['leaders']))}")
+    print(f"model      {result.model}")
+    if result.converged:
+        print(f"time       {result.time:.6g} s ({result.steps} steps)")
+    else:
+        print(f"time       inf: not converged ({result.reason})")
+    print(f"rate       {result.rate:.6g} 1/s")
+    print(f"max speed  {result.max_speed:.6g} m/s")
+    if args.plot:
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _plot(result, net, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .._trajectory_plot import plot_trajectories
+
+    fig, ax = plt.subplots(figsize=(6, 6))
+    plot_trajectories(result, net, ax=ax)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)

@@ -1,0 +1,112 @@
+"""The ``epuck2`` model: every follower an e-puck2 differential-drive robot (beyond the paper,
+closer to its Webots runs).
+
+Robot parameters (defaults), with their sources:
+
+- ``wheel_radius = 0.0205`` m: Webots' E-puck PROTO (``wheelRadius``, 20.5 mm; GCtronic's
+  e-puck2 wheels are 41 mm in diameter).
+- ``axle = 0.052`` m: Webots' E-puck PROTO (``axleLength``, 52 mm between the wheels).
+- ``wheel_max = 7.536`` rad/s: Webots' E-puck PROTO for ``version "2"`` (the e-puck2 stepper
+  motors run at most 1200 steps/s at 1000 steps per wheel turn, 1.2 turns/s = 7.54 rad/s).
+  Top linear speed ``wheel_radius * wheel_max = 0.1545`` m/s: the paper's 15.4 cm/s.
+- ``offset = 0.026`` m: the controlled point's distance ahead of the wheel axle. Our choice, not
+  the paper's: with ``offset = axle / 2`` a wheel saturates at the same point speed, 0.154 m/s,
+  whether the point is pushed forwards or sideways (``|v| + |w| axle/2 <= wheel_radius *
+  wheel_max`` and the sideways point speed is ``w * offset``), and the point stays inside the
+  robot's 37 mm radius. Smaller offsets make turning in place dominate; larger ones move the
+  point outside the body.
+- ``wheel_accel = inf`` rad/s^2: no acceleration limit by default (Webots' motors can be given
+  one through ``acceleration``); a finite value clips each wheel's change per step.
+- ``headings``: initial headings, uniform in [0, 2 pi) from ``seed`` unless given.
+
+The map from the consensus velocity ``u = -(L p)_i`` of the controlled point ``p`` to the
+robot is the standard single-integrator-to-unicycle one: ``v = cos(th) u_x + sin(th) u_y``,
+``w = (-sin(th) u_x + cos(th) u_y) / offset``, which makes ``p' = u`` exactly in continuous
+time. Wheel commands ``(v -+ w axle / 2) / wheel_radius`` are scaled by one common factor so
+that neither exceeds ``wheel_max`` (the direction of travel is kept), then held for the step;
+the axle centre moves along the exact arc of the resulting ``(v, w)``.
+
+The state of Definition 1 is the controlled points; leaders are parked robots whose controlled
+points sit at their positions. The run stops at the first step where the criterion holds (as
+the paper's inspector does); unlike the linear models, the turning of a robot can in principle
+move the point out again afterwards, so this is the first entry into the error ball.
+"""
+
+import numpy as np
+
+from ._dynamics_kernels import unicycle_loop
+from ._errors import LeaderlabError
+from ._simulate import not_converged_reason
+from ._validation import check_positive_float
+
+__all__ = ["run", "WHEEL_RADIUS", "AXLE", "WHEEL_MAX", "OFFSET"]
+
+WHEEL_RADIUS = 0.0205
+AXLE = 0.052
+WHEEL_MAX = 7.536
+OFFSET = AXLE / 2
+
+
+def run(problem, *, seed=None, validate_only=False, wheel_radius=WHEEL_RADIUS, axle=AXLE,
+        wheel_max=WHEEL_MAX, offset=OFFSET, wheel_accel=np.inf, headings=None):
+    """Run the ``epuck2`` model (options as in the module docstring; lengths in m)."""
+    wheel_radius = check_positive_float(wheel_radius, "wheel_radius")
+    axle = check_positive_float(axle, "axle")
+    wheel_max = check_positive_float(wheel_max, "wheel_max", allow_inf=True)
+    offset = check_positive_float(offset, "offset")
+    wheel_accel = check_positive_float(wheel_accel, "wheel_accel", allow_inf=True)
+    if problem.d != 2:
+        raise LeaderlabError(f"the epuck2 model needs planar states (n, 2), got d == {problem.d}")
+    if headings is None:
+        theta = np.random.default_rng(seed).uniform(0.0, 2 * np.pi, problem.n)
+    else:
+        theta = np.array(headings, dtype=np.float64)
+        if theta.shape != (problem.n,) or not np.all(np.isfinite(theta)):
+            raise LeaderlabError(f"headings must be {problem.n} finite angles, got shape {theta.shape}")
+    params = {"wheel_radius": wheel_radius, "axle": axle, "wheel_max": wheel_max,
+              "offset": offset, "wheel_accel": wheel_accel,
+              "headings": "given" if headings is not None else "random"}
+    if validate_only:
+        return params
+    from ._convergence_rate import convergence_rate
+
+    rate = convergence_rate(problem.net, problem.leaders)
+    p = problem.x0.copy()
+    buf = np.empty_like(p)
+    theta0 = theta.copy()
+    wheels = np.zeros((problem.followers.size, 2))
+    r = problem.record_every
+    traj, traj_th, traj_w, tsteps = [], [], [], []
+    if r is not None:
+        traj.append(p.copy()); traj_th.append(theta.copy()); traj_w.append(wheels.copy()); tsteps.append(0)
+    total, met, max_v, max_w = 0, False, 0.0, 0.0
+    state = p
+    while True:
+        budget = problem.max_steps - total
+        chunk = budget if r is None else min(r, budget)
+        other = buf if state is not buf else p
+        steps, met, v_, w_, state = unicycle_loop(
+            problem.indptr, problem.indices, problem.data, state, other, theta, wheels,
+            problem.followers, problem.target, problem.dt, problem.error, problem.use_norm,
+            chunk, offset, wheel_radius, axle, wheel_max, wheel_accel)
+        total += steps
+        max_v, max_w = max(max_v, v_), max(max_w, w_)
+        done = met or total >= problem.max_steps or steps == 0
+        if r is not None and (not done or total != tsteps[-1]):
+            traj.append(state.copy()); traj_th.append(theta.copy()); traj_w.append(wheels.copy())
+            tsteps.append(total)
+        if done:
+            break
+    info = {"initial_headings": theta0, "final_headings": theta.copy(),
+            "max_wheel_speed": float(max_w)}
+    out = dict(
+        converged=bool(met), time=total * problem.dt if met else float("inf"), steps=int(total),
+        rate=rate, final_state=state.copy(), max_speed=float(max_v),
+        reason=None if met else not_converged_reason(problem), params=params, info=info,
+    )
+    if r is not None:
+        out["trajectory"] = np.stack(traj)
+        out["trajectory_steps"] = np.asarray(tsteps, dtype=np.int64)
+        info["trajectory_headings"] = np.stack(traj_th)
+        info["trajectory_wheel_speeds"] = np.stack(traj_w)
+    return out

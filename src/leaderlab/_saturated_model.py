@@ -1,0 +1,68 @@
+"""The ``saturated`` model: the paper's Webots experiment with a speed limit, as explicit Euler.
+
+Every follower's consensus velocity ``u_i = -(L x)_i`` is capped at ``v_max`` before the step
+``x_i <- x_i + dt u_i``:
+
+- ``cap="norm"`` (default): ``u_i <- u_i * v_max / ||u_i||`` when ``||u_i|| > v_max``; the
+  direction is kept, as for a robot whose speed (not each coordinate) is limited.
+- ``cap="per_axis"``: each coordinate clipped to ``[-v_max, v_max]`` (the paper's
+  ``min(-L x, 15.4 cm/s)`` read literally, coordinate by coordinate).
+
+``v_max = 0.154`` m/s is the paper's limit, the e-puck2's top speed (wheel radius 0.0205 m times
+7.536 rad/s = 0.1545 m/s, Webots' E-puck PROTO). ``v_max=inf`` performs exactly the floating
+point operations of ``euler``'s loop.
+
+Convergence time. The run stops at the first step where the criterion holds. That is
+Definition 1's time: while the criterion holds, ``||e||_F <= sqrt(d) error`` and every follower's
+speed is at most ``||L_FF e||_2 <= lambda_max sqrt(d) error``; when this is below ``v_max`` (for
+the paper: about 1e-6 m/s against 0.154) no follower is capped, the step is the linear Euler
+step, and its error is non-increasing when ``dt lambda_max < 2``, so the criterion keeps
+holding. ``info["stays_converged"]`` records whether that argument applies.
+"""
+
+import numpy as np
+
+from ._dynamics_kernels import CAP_NONE, CAP_NORM, CAP_PER_AXIS, linear_loop
+from ._errors import LeaderlabError
+from ._simulate import not_converged_reason, run_chunks
+from ._validation import check_positive_float
+
+__all__ = ["run", "V_MAX"]
+
+#: The paper's speed limit, m/s (15.4 cm/s, the e-puck2's top speed).
+V_MAX = 0.154
+
+_CAPS = {"norm": CAP_NORM, "per_axis": CAP_PER_AXIS}
+
+
+def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm"):
+    """Run the ``saturated`` model (options ``v_max`` in m/s, ``cap``)."""
+    v_max = check_positive_float(v_max, "v_max", allow_inf=True)
+    if cap not in _CAPS:
+        raise LeaderlabError(f"cap == {cap!r}, must be one of {', '.join(_CAPS)}")
+    params = {"v_max": v_max, "cap": cap}
+    if validate_only:
+        return params
+    from ._convergence_rate import convergence_rate
+
+    rate = convergence_rate(problem.net, problem.leaders)
+    mode = CAP_NONE if np.isinf(v_max) else _CAPS[cap]
+    x = problem.x0.copy()
+    buf = np.empty_like(x)
+
+    def call(state, n):
+        other = buf if state is not buf else x
+        return linear_loop(problem.indptr, problem.indices, problem.data, state, other,
+                           problem.followers, problem.target, problem.dt, problem.error,
+                           problem.use_norm, n, mode, v_max, True)
+
+    steps, met, vmax, state, traj, tsteps = run_chunks(problem, call, x)
+    lam_max_bound = float(np.max(np.abs(problem.l_ff).sum(axis=1)))  # Gershgorin
+    speed_bound = lam_max_bound * np.sqrt(problem.d) * problem.error
+    return dict(
+        converged=bool(met), time=steps * problem.dt if met else float("inf"), steps=int(steps),
+        rate=rate, final_state=state.copy(), max_speed=float(vmax),
+        reason=None if met else not_converged_reason(problem),
+        trajectory=traj, trajectory_steps=tsteps, params=params,
+        info={"stays_converged": bool(speed_bound < v_max and problem.dt * lam_max_bound < 2)},
+    )

@@ -1,0 +1,293 @@
+"""Consensus dynamics: every model against an independent truth (plain loops, closed forms)."""
+
+import json
+
+import numpy as np
+import pytest
+
+import leaderlab as ll
+from leaderlab._simulate import grounded_rows_matrix, simulate, convergence_time
+
+
+# -- independent references -------------------------------------------------------------------
+def reference_loop(net, leaders, *, dt=1e-3, error=5e-10, max_steps=10**6, criterion="per_axis",
+                   v_max=None, cap="norm", x0=None):
+    """The paper's loop in plain numpy: check the criterion, step x <- x - dt L x, repeat."""
+    leaders = np.sort(np.asarray(leaders))
+    lg = grounded_rows_matrix(net, leaders)           # the Laplacian with the leaders' rows zero
+    fol = np.setdiff1d(np.arange(net.n), leaders)
+    x = np.array(net.positions if x0 is None else x0, dtype=float)
+    xs = ll.limit_state(net, leaders, x)
+    s = 0
+    while True:
+        dev = x[fol] - xs
+        per_axis = np.sqrt(np.sum(dev ** 2, axis=0))
+        value = per_axis.max() if criterion == "per_axis" else np.sqrt(np.sum(dev ** 2))
+        if value <= error:
+            return s, x
+        if s == max_steps:
+            return None, x
+        if v_max is None:
+            x = x - dt * (lg @ x)
+        else:
+            u = -(lg @ x)
+            if cap == "norm":
+                speed = np.sqrt(np.sum(u ** 2, axis=1))
+                over = speed > v_max
+                u[over] *= (v_max / speed[over])[:, None]
+            else:
+                u = np.clip(u, -v_max, v_max)
+            x = x + dt * u
+        s += 1
+
+
+def small_network(n, seed, weights=(0.0, 50.0)):
+    # Radius scaled so that n agents in the 10 m square are connected with a few redraws.
+    return ll.random_geometric_network(n, radius=min(10.0, 30.0 / np.sqrt(n)), weights=weights,
+                                       seed=seed)
+
+
+def pick(n, k, seed):
+    return np.sort(np.random.default_rng(seed).choice(n, k, replace=False))
+
+
+CASES = [(10, 1, 0), (15, 2, 1), (20, 1, 2), (30, 3, 3), (40, 2, 4), (60, 5, 5), (60, 1, 6)]
+
+
+# -- euler ------------------------------------------------------------------------------------
+@pytest.mark.parametrize("n,k,seed", CASES)
+def test_euler_equals_plain_loop(n, k, seed):
+    net = small_network(n, seed)
+    leaders = pick(n, k, seed)
+    steps, x_ref = reference_loop(net, leaders)
+    r = simulate(net, leaders, model="euler")
+    assert r.converged and r.steps == steps
+    assert r.time == pytest.approx(steps * 1e-3, rel=1e-15)
+    np.testing.assert_allclose(r.final_state, x_ref, rtol=0, atol=1e-12)
+    # The compiled loop performs the plain loop's floating-point operations.
+    r_loop = simulate(net, leaders, model="euler", method="loop")
+    assert r_loop.steps == steps
+    np.testing.assert_array_equal(r_loop.final_state, x_ref)
+
+
+def test_euler_norm_criterion_and_paper_network():
+    net = ll.random_geometric_network(100, seed=1)
+    for leaders, criterion in [([3, 60], "norm"), (pick(100, 5, 0), "per_axis")]:
+        steps, x_ref = reference_loop(net, leaders, criterion=criterion)
+        r = simulate(net, leaders, criterion=criterion)
+        assert r.steps == steps
+        np.testing.assert_allclose(r.final_state, x_ref, atol=1e-12)
+
+
+def test_euler_defers_to_the_loop_when_rounding_decides():
+    # dt * lambda_min ~ 1e-4: the float loop stops 6 steps after the exact-arithmetic count.
+    net = ll.random_geometric_network(40, seed=0, weights=(0.0, 5.0))
+    leaders = pick(40, 2, 0)
+    exact = simulate(net, leaders, dt=5e-4, method="closed-form").steps
+    auto = simulate(net, leaders, dt=5e-4)
+    assert auto.info["counted_by"] == "compiled loop"
+    assert auto.steps == reference_loop(net, leaders, dt=5e-4)[0] != exact
+
+
+@pytest.mark.slow
+def test_euler_auto_always_equals_loop():
+    decided = 0
+    total = 0
+    for seed in range(40):
+        n = [10, 20, 40, 60, 100][seed % 5]
+        net = small_network(n, 100 + seed) if n < 100 else ll.random_geometric_network(100, seed=seed)
+        leaders = pick(n, 1 + seed % 5, seed)
+        auto = simulate(net, leaders)
+        loop = simulate(net, leaders, method="loop")
+        assert auto.steps == loop.steps
+        np.testing.assert_allclose(auto.final_state, loop.final_state, atol=1e-12)
+        decided += auto.info["counted_by"] == "closed form"
+        total += 1
+    assert decided >= total // 2
+
+
+def test_euler_unstable_step_is_reported():
+    net = small_network(20, 3)
+    r = simulate(net, [0], model="euler", dt=1.0)
+    assert not r.converged and r.time == np.inf and "unstable" in r.reason
+
+
+def test_euler_max_speed_is_the_loops():
+    net = small_network(20, 8)
+    leaders = [2, 9]
+    lg = grounded_rows_matrix(net, leaders)
+    x = np.array(net.positions)
+    steps = simulate(net, leaders).steps
+    best = 0.0
+    for _ in range(steps):
+        v = lg @ x
+        best = max(best, np.sqrt((v ** 2).sum(1)).max())
+        x = x - 1e-3 * v
+    assert simulate(net, leaders).max_speed == pytest.approx(best, rel=1e-9)
+
+
+# -- continuous -------------------------------------------------------------------------------
+def test_continuous_complete_graph_closed_form():
+    n = 6
+    x = np.zeros((n, 1))
+    x[1:] = 2.0                               # every follower 2 m from the leader
+    # L_FF = n I - J has eigenvalue 1 along the all-ones vector: e(t) = 2 sqrt(n - 1) exp(-t).
+    t = convergence_time(ll.complete_network(n), [0], model="continuous", initial=x, error=1e-7)
+    assert t == pytest.approx(np.log(2 * np.sqrt(n - 1) / 1e-7), rel=1e-12)
+    # Off the slow mode: e(t)^2 = e^-2t a^2 + e^-2nt b^2, a root of a known function.
+    x = np.zeros((n, 2))
+    x[1:, 0] = np.arange(1, n)
+    x[1:, 1] = 1.0
+    r = simulate(ll.complete_network(n), [0], model="continuous", initial=x, error=1e-6)
+    e0 = x[1:, 0]
+    a, b = np.linalg.norm(np.full(n - 1, e0.mean())), np.linalg.norm(e0 - e0.mean())
+    assert np.sqrt(np.exp(-2 * r.time) * a ** 2 + np.exp(-2 * n * r.time) * b ** 2) == pytest.approx(1e-6, rel=1e-9)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_continuous_is_the_limit_of_euler(seed):
+    net = ll.random_geometric_network(40, seed=seed, weights=(0.0, 5.0))
+    leaders = pick(40, 2, seed)
+    t_c = convergence_time(net, leaders, model="continuous")
+    rate = ll.convergence_rate(net, leaders)
+    for dt in (2e-3, 5e-4):
+        # The exact-arithmetic step count: the float loop's may differ by a few steps when
+        # dt * lambda_min is small (rounding stagnation, see _euler_model).
+        t_e = convergence_time(net, leaders, model="euler", dt=dt, method="closed-form")
+        rel = (t_c - t_e) / t_c
+        # Euler's slow mode decays like (1 - dt lambda)^s = exp(-s dt lambda (1 + dt lambda / 2 ...))
+        assert rel == pytest.approx(dt * rate / 2, rel=0.2, abs=2 * dt / t_c)
+
+
+# -- saturated --------------------------------------------------------------------------------
+@pytest.mark.parametrize("n,k,seed", CASES[:4])
+def test_saturated_infinite_cap_is_euler(n, k, seed):
+    net = small_network(n, seed)
+    leaders = pick(n, k, seed)
+    e = simulate(net, leaders, model="euler", method="loop")
+    s = simulate(net, leaders, model="saturated", v_max=np.inf)
+    assert s.steps == e.steps
+    np.testing.assert_array_equal(s.final_state, e.final_state)
+
+
+@pytest.mark.parametrize("cap", ["norm", "per_axis"])
+def test_saturated_matches_numpy_loop(cap):
+    net = small_network(25, 7)
+    leaders = [1, 12]
+    steps, x_ref = reference_loop(net, leaders, v_max=0.5, cap=cap)
+    r = simulate(net, leaders, model="saturated", v_max=0.5, cap=cap)
+    assert r.converged and abs(r.steps - steps) <= 1
+    # A per-axis cap lets a diagonal move reach sqrt(2) v_max.
+    assert r.max_speed <= 0.5 * (np.sqrt(2) if cap == "per_axis" else 1) * (1 + 1e-12)
+    assert r.info["stays_converged"]
+    if r.steps == steps:
+        np.testing.assert_allclose(r.final_state, x_ref, atol=1e-12)
+
+
+def test_saturated_paper_network_is_capped_and_slower():
+    net = ll.random_geometric_network(100, seed=1)
+    leaders = pick(100, 5, 0)
+    sat = simulate(net, leaders, model="saturated")
+    eul = simulate(net, leaders, model="euler")
+    assert sat.converged and sat.steps > 10 * eul.steps
+    assert sat.max_speed == pytest.approx(0.154)
+
+
+# -- epuck2 -----------------------------------------------------------------------------------
+def test_epuck2_wheels_within_limits():
+    net = small_network(20, 5)
+    r = simulate(net, [3], model="epuck2", seed=1, max_steps=3000, record_every=1,
+                 wheel_accel=200.0)
+    w = r.info["trajectory_wheel_speeds"]
+    assert np.abs(w).max() <= 7.536 * (1 + 1e-12)
+    assert np.abs(np.diff(w, axis=0)).max() <= 200.0 * 1e-3 * (1 + 1e-9)
+    # Recover the wheel speeds from the poses alone: heading change and axle-centre arc.
+    fol = np.setdiff1d(np.arange(20), r.leaders)
+    th = r.info["trajectory_headings"][:, fol]
+    p = r.trajectory[:, fol]
+    c = p - 0.026 * np.stack([np.cos(th), np.sin(th)], axis=-1)
+    dth = np.diff(th, axis=0)
+    chord = np.linalg.norm(np.diff(c, axis=0), axis=-1)
+    arc = np.where(np.abs(dth) > 1e-9, chord * (dth / 2) / np.sin(np.where(np.abs(dth) > 1e-9, dth / 2, 1.0)), chord)
+    v, om = arc / 1e-3, dth / 1e-3
+    wheels = np.maximum(np.abs(v - om * 0.026), np.abs(v + om * 0.026)) / 0.0205
+    assert wheels.max() <= 7.536 * (1 + 1e-7)   # poses rounded at 1e-16 * 10 m over 0.15 mm moves
+    assert r.max_speed <= 0.0205 * 7.536 * (1 + 1e-9)
+
+
+def test_epuck2_without_limits_follows_euler():
+    net = ll.random_geometric_network(15, seed=2, weights=(0.0, 1.0))
+    leaders = [0, 7]
+    devs = []
+    for dt in (2e-3, 1e-3):
+        kw = dict(dt=dt, max_steps=int(2.0 / dt), record_every=int(0.1 / dt))
+        e = simulate(net, leaders, model="euler", **kw)
+        p = simulate(net, leaders, model="epuck2", wheel_max=np.inf, seed=0, **kw)
+        m = min(len(e.trajectory), len(p.trajectory))
+        devs.append(np.abs(e.trajectory[:m] - p.trajectory[:m]).max())
+    assert devs[0] < 0.05
+    assert devs[0] / devs[1] == pytest.approx(2.0, rel=0.25)  # first order in dt
+
+
+def test_epuck2_reproducible():
+    net = small_network(15, 4)
+    a = simulate(net, [2], model="epuck2", seed=5, max_steps=500)
+    b = simulate(net, [2], model="epuck2", seed=5, max_steps=500)
+    c = simulate(net, [2], model="epuck2", seed=6, max_steps=500)
+    np.testing.assert_array_equal(a.final_state, b.final_state)
+    assert not np.array_equal(a.final_state, c.final_state)
+
+
+# -- reporting, not raising -------------------------------------------------------------------
+@pytest.mark.parametrize("model", ll._simulate.MODELS if hasattr(ll, "_simulate") else
+                         ("continuous", "euler", "saturated", "epuck2"))
+def test_budget_and_leaderless_are_reported(model):
+    net = small_network(20, 1)
+    r = simulate(net, [0], model=model, max_steps=5)
+    assert not r.converged and r.time == np.inf and r.reason
+    two = ll.Network.from_adjacency([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1], [0, 0, 1, 0]],
+                                    positions=np.arange(8.0).reshape(4, 2))
+    r = simulate(two, [0], model=model)
+    assert not r.converged and r.rate == 0.0 and r.steps == 0 and "without a leader" in r.reason
+
+
+def test_bad_input_raises():
+    no_pos = ll.Network.from_adjacency(ll.path_network(4).weights)
+    with pytest.raises(ll.LeaderlabError, match="no positions"):
+        simulate(no_pos, [0])
+    r = simulate(no_pos, [0], initial=[0.0, 1.0, 2.0, 3.0], error=1e-6)
+    assert r.converged and r.final_state.shape == (4, 1)
+    net = small_network(10, 0)
+    for kw, msg in [({"model": "rk4"}, "model"), ({"criterion": "max"}, "criterion"),
+                    ({"error": 0}, "error"), ({"model": "saturated", "cap": "x"}, "cap"),
+                    ({"model": "saturated", "v_max": -1}, "v_max")]:
+        with pytest.raises(ll.LeaderlabError, match=msg):
+            simulate(net, [0], **kw)
+    with pytest.raises(TypeError):
+        simulate(net, [0], model="euler", v_max=1.0)
+
+
+def test_result_serialises():
+    net = small_network(12, 2)
+    r = simulate(net, [0], model="saturated", v_max=1.0, record_every=100)
+    d = r.to_dict()
+    json.dumps(d)
+    assert d["converged"] and d["steps"] == r.steps and d["params"]["v_max"] == 1.0
+    df = r.to_pandas()
+    assert len(df) == r.trajectory.shape[0] * 12 and set(df.columns) >= {"step", "time", "x", "y"}
+    assert df["step"].iloc[-1] == r.steps
+    np.testing.assert_array_equal(r.trajectory[-1], r.final_state)
+
+
+def test_cli_simulate(tmp_path, capsys):
+    from leaderlab._cli import main
+
+    path = tmp_path / "net.npz"
+    ll.save_network(small_network(20, 2), path)
+    assert main(["simulate", str(path), "--leaders", "0,5", "--model", "saturated", "--v-max",
+                 "1", "--json", "--plot", str(tmp_path / "t.png")]) == 0
+    out = json.loads(capsys.readouterr().out)
+    r = simulate(ll.load_network(path), [0, 5], model="saturated", v_max=1.0)
+    assert out["steps"] == r.steps and out["converged"] is True
+    assert (tmp_path / "t.png").stat().st_size > 1000
+    assert main(["simulate", str(path), "--leaders", "0", "--model", "euler", "--v-max", "1"]) == 2
