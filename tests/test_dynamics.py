@@ -91,19 +91,24 @@ def test_euler_defers_to_the_loop_when_rounding_decides():
 
 @pytest.mark.slow
 def test_euler_auto_always_equals_loop():
+    """The certification band is wide enough: 80 cases over n, k, dt and weight scales."""
     decided = 0
     total = 0
-    for seed in range(40):
+    for seed in range(80):
         n = [10, 20, 40, 60, 100][seed % 5]
-        net = small_network(n, 100 + seed) if n < 100 else ll.random_geometric_network(100, seed=seed)
+        dt = [1e-3, 5e-4, 2e-3, 1e-4][seed % 4]
+        weights = (0.0, [50.0, 5.0][seed % 2])
+        net = small_network(n, 100 + seed, weights) if n < 100 else ll.random_geometric_network(
+            100, seed=seed, weights=weights)
         leaders = pick(n, 1 + seed % 5, seed)
-        auto = simulate(net, leaders)
-        loop = simulate(net, leaders, method="loop")
-        assert auto.steps == loop.steps
-        np.testing.assert_allclose(auto.final_state, loop.final_state, atol=1e-12)
-        decided += auto.info["counted_by"] == "closed form"
+        auto = simulate(net, leaders, dt=dt, max_steps=400_000)
+        loop = simulate(net, leaders, dt=dt, max_steps=400_000, method="loop")
+        assert auto.steps == loop.steps and auto.converged == loop.converged, (seed, auto, loop)
+        if auto.converged:
+            np.testing.assert_allclose(auto.final_state, loop.final_state, atol=1e-11)
+        decided += auto.info.get("counted_by") == "closed form"
         total += 1
-    assert decided >= total // 2
+    assert decided >= total // 3
 
 
 def test_euler_unstable_step_is_reported():

@@ -19,9 +19,9 @@ iterative refinement with an extended-precision residual) and ``c`` taken about 
 limit. What remains is the loop's own rounding. Its worst kind is stagnation: near the limit a
 coordinate moves by ``dt lambda |e_i|`` per step, a few ulps when ``dt lambda_min`` is small,
 and the rounding of every such increment biases the decay; the loop's error then drifts from
-the exact one by up to about ``u |x| / (dt lambda_min)`` (measured: 0.01 to 0.2 of that). When
-the threshold lies within ``TAU_FACTOR * u |x| / min(1, dt lambda_min)`` of the modelled error
-at the stopping step or the step before, the closed form cannot decide and the compiled loop
+the exact one, by about ``5e-5 u |x| / (dt lambda_min)^2`` in our measurements. When the
+threshold lies within ``u |x| max(16, 1e-3 / (dt lambda_min)^2)`` of the modelled error at the
+stopping step or the step before, the closed form cannot decide and the compiled loop
 (the plain loop's floating-point operations) is run instead. Either way the step count is the
 plain loop's; ``info["counted_by"]`` says which way it was found.
 """
@@ -36,10 +36,13 @@ __all__ = ["run", "CLOSED_FORM_MAX", "TAU_FACTOR"]
 
 # Above this many followers the O(nf^3) eigendecomposition costs more than stepping.
 CLOSED_FORM_MAX = 2000
-# Half-width of the undecidable band around the threshold, in units of u max|x| / (dt lambda_min);
-# the loop's deviation from the refined model was measured at up to 0.2 of that unit
-# (tests/test_dynamics.py::test_euler_auto_always_equals_loop, slow).
-TAU_FACTOR = 1.0
+# Half-width of the undecidable band around the threshold: u max|x| times
+# max(TAU_FLOOR, TAU_FACTOR / (dt lambda_min)^2). The plain loop's deviation from the refined
+# model was measured at 1.6 to 13 u max|x| for dt lambda_min ~ 5e-3 and at about
+# 5e-5 u max|x| / (dt lambda_min)^2 across dt lambda_min from 2.6e-4 to 5e-3
+# (tests/test_dynamics.py::test_euler_auto_always_equals_loop, marked slow, checks the claim).
+TAU_FLOOR = 16.0
+TAU_FACTOR = 1e-3
 _U = np.finfo(np.float64).eps / 2
 
 
@@ -180,8 +183,8 @@ def _closed_form(problem, dense, lam, vec):
     crit = problem.crit
     gnorm = float(crit(np.sqrt(np.sum(g * g, axis=0))))
     xscale = float(np.max(np.abs(problem.x0)))
-    tau = (TAU_FACTOR * _U * max(xscale, float(np.max(np.abs(problem.target))))
-           / min(1.0, dt * float(lam[0])))
+    tau = _U * max(xscale, float(np.max(np.abs(problem.target)))) * max(
+        TAU_FLOOR, TAU_FACTOR / (dt * float(lam[0])) ** 2)
     smax = problem.max_steps
 
     def holds(s):

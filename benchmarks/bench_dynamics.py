@@ -1,0 +1,124 @@
+"""Consensus dynamics: our models against the paper's way (plain numpy loops), same run.
+
+The baseline is the paper's loop in numpy: check the criterion, step ``x <- x - dt L x`` (with
+the speed cap for ``saturated``; with the robots' kinematics for ``epuck2``), repeat.
+"""
+
+import time
+
+import numpy as np
+
+from _harness import fmt_s, median_time, table
+
+import leaderlab as ll
+from leaderlab._simulate import grounded_rows_matrix
+
+
+def numpy_loop(net, leaders, *, dt=1e-3, error=5e-10, v_max=None, max_steps=2_000_000):
+    leaders = np.sort(np.asarray(leaders))
+    lg = grounded_rows_matrix(net, leaders)
+    fol = np.setdiff1d(np.arange(net.n), leaders)
+    x = np.array(net.positions)
+    xs = ll.limit_state(net, leaders, x)
+    s = 0
+    while np.sqrt(np.sum((x[fol] - xs) ** 2, axis=0)).max() > error and s < max_steps:
+        u = -(lg @ x)
+        if v_max is not None:
+            sp = np.sqrt(np.sum(u * u, axis=1))
+            over = sp > v_max
+            u[over] *= (v_max / sp[over])[:, None]
+        x = x + dt * u
+        s += 1
+    return s
+
+
+def numpy_epuck2(net, leaders, theta, *, dt=1e-3, error=5e-10, steps=None):
+    r_w, axle, w_max, d = 0.0205, 0.052, 7.536, 0.026
+    leaders = np.sort(np.asarray(leaders))
+    lg = grounded_rows_matrix(net, leaders)
+    fol = np.setdiff1d(np.arange(net.n), leaders)
+    p = np.array(net.positions)
+    th = theta.copy()
+    xs = ll.limit_state(net, leaders, p)
+    s = 0
+    while np.sqrt(np.sum((p[fol] - xs) ** 2, axis=0)).max() > error and s < steps:
+        u = -(lg @ p)[fol]
+        c, sn = np.cos(th[fol]), np.sin(th[fol])
+        v = c * u[:, 0] + sn * u[:, 1]
+        om = (-sn * u[:, 0] + c * u[:, 1]) / d
+        wl, wr = (v - om * axle / 2) / r_w, (v + om * axle / 2) / r_w
+        f = np.minimum(1.0, w_max / np.maximum(np.abs(wl), np.abs(wr)))
+        wl, wr = wl * f, wr * f
+        v, om = r_w * (wr + wl) / 2, r_w * (wr - wl) / axle
+        cx, cy = p[fol, 0] - d * c, p[fol, 1] - d * sn
+        th2 = th[fol] + om * dt
+        small = np.abs(om * dt) < 1e-9
+        rr = np.where(small, 0.0, v / np.where(small, 1.0, om))
+        cx = np.where(small, cx + v * dt * c, cx + rr * (np.sin(th2) - sn))
+        cy = np.where(small, cy + v * dt * sn, cy - rr * (np.cos(th2) - c))
+        th[fol] = th2
+        p[fol, 0], p[fol, 1] = cx + d * np.cos(th2), cy + d * np.sin(th2)
+        s += 1
+    return s
+
+
+def main(quick=False):
+    net = ll.random_geometric_network(100, seed=1)
+    rng = np.random.default_rng(2024)
+    rows = []
+    repeat = 3 if quick else 5
+    # euler: identical step counts, closed form vs the numpy loop
+    for k in (1, 5):
+        leaders = np.sort(rng.choice(100, k, replace=False))
+        t_np, s_np = median_time(lambda: numpy_loop(net, leaders), repeat=repeat)
+        t_ll, r = median_time(lambda: ll.simulate(net, leaders, model="euler"), repeat=repeat * 3)
+        assert r.steps == s_np, (r.steps, s_np)
+        rows.append([f"euler, k={k}", s_np, fmt_s(t_np), fmt_s(t_ll), f"{t_np / t_ll:.0f}x",
+                     r.info["counted_by"]])
+    # euler over many leader sets: how often the closed form defers to the loop
+    n_sets = 10 if quick else 40
+    sets = [np.sort(rng.choice(100, 1, replace=False)) for _ in range(n_sets)]
+    t0 = time.perf_counter()
+    res = [ll.simulate(net, ls, model="euler") for ls in sets]
+    t_all = (time.perf_counter() - t0) / n_sets
+    deferred = sum(r.info["counted_by"] != "closed form" for r in res)
+    sample = sets[: 4 if quick else 8]
+    t0 = time.perf_counter()
+    for ls, r in zip(sample, res):
+        assert numpy_loop(net, ls) == r.steps
+    t_np_mean = (time.perf_counter() - t0) / len(sample)
+    rows.append([f"euler, k=1, mean of {n_sets} leader sets", "varies", fmt_s(t_np_mean), fmt_s(t_all),
+                 f"{t_np_mean / t_all:.0f}x", f"loop for {deferred}/{n_sets}"])
+    rows2 = []
+    for k in (1, 5):
+        leaders = np.sort(rng.choice(100, k, replace=False))
+        t_ll, r = median_time(lambda: ll.simulate(net, leaders, model="saturated"), repeat=repeat)
+        t_np, s_np = median_time(lambda: numpy_loop(net, leaders, v_max=0.154), repeat=1, warmup=0)
+        fs = r.steps * (100 - k)
+        rows2.append([f"saturated, k={k}", r.steps, f"{s_np} ({s_np - r.steps:+d})", fmt_s(t_np), fmt_s(t_ll),
+                      f"{t_np / t_ll:.1f}x", f"{fs / t_ll / 1e6:.1f} M"])
+        theta = np.random.default_rng(0).uniform(0, 2 * np.pi, 100)
+        t_ll, r = median_time(lambda: ll.simulate(net, leaders, model="epuck2", headings=theta), repeat=repeat)
+        n_base = min(r.steps, 5000)
+        t_np, _ = median_time(lambda: numpy_epuck2(net, leaders, theta, steps=n_base), repeat=1, warmup=0)
+        t_np_full = t_np * r.steps / n_base
+        fs = r.steps * (100 - k)
+        rows2.append([f"epuck2, k={k}", r.steps, f"({n_base} timed, scaled)", fmt_s(t_np_full), fmt_s(t_ll),
+                      f"{t_np_full / t_ll:.1f}x", f"{fs / t_ll / 1e6:.1f} M"])
+    return "\n\n".join([
+        "## Consensus dynamics",
+        "The paper's network (`random_geometric_network(100, seed=1)`), error 5e-10 m, dt = 1 ms, "
+        "criterion per axis. Baseline: the paper's way, a numpy loop of Euler steps until the "
+        "criterion holds, timed in the same run.",
+        table(["run", "steps", "numpy loop", "leaderlab", "speed-up", "counted by"], rows),
+        "`euler` step counts are asserted identical to the numpy loop's. The closed form defers to "
+        "the compiled loop when floating-point rounding of the loop could move the count (see "
+        "`_euler_model`); the mean row includes those runs.",
+        table(["run", "steps", "numpy steps", "numpy loop", "leaderlab", "speed-up", "follower-steps/s"], rows2),
+        "`saturated` vs its numpy loop (same cap by the velocity norm); `epuck2`'s numpy loop is "
+        "timed on its first 5000 steps and scaled to the full run. Single-threaded numba loops.",
+    ])
+
+
+if __name__ == "__main__":
+    print(main(quick=True))
