@@ -1,8 +1,9 @@
 """Where sweep tasks run: in this process, in worker processes, or on a Dask cluster.
 
 Every executor runs ``fn(shared, item)`` for each item and yields ``(item, result)`` in the
-order results arrive. ``fn`` must be a module-level function (it is pickled by reference) and
-must not depend on which worker runs it; results are written by the caller only.
+order results arrive, until ``should_stop()`` is true (then queued tasks are dropped). ``fn``
+must be a module-level function (it is pickled by reference) and must not depend on which worker
+runs it; results are written by the caller only.
 
 BLAS and OpenMP threads are limited to one per worker (and in serial mode too, so that every
 executor computes with the same thread count and gives the same numbers).
@@ -103,8 +104,10 @@ class SerialExecutor:
     def __exit__(self, *exc):
         self._limits.__exit__(*exc)
 
-    def run(self, fn, shared, items):
+    def run(self, fn, shared, items, should_stop=lambda: False):
         for item in items:
+            if should_stop():
+                return
             yield item, fn(shared, item)
 
 
@@ -155,7 +158,7 @@ class ProcessExecutor:
         else:
             pool.shutdown(wait=True)
 
-    def run(self, fn, shared, items):
+    def run(self, fn, shared, items, should_stop=lambda: False):
         import concurrent.futures as cf
         import multiprocessing as mp
 
@@ -167,16 +170,19 @@ class ProcessExecutor:
         window = 2 * self.workers
         running = {}
         try:
-            while pending or running:
+            while (pending or running) and not should_stop():
                 while pending and len(running) < window:
                     item = pending.popleft()
                     running[self._pool.submit(_call_in_worker, item)] = item
-                done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+                done, _ = cf.wait(running, timeout=0.25, return_when=cf.FIRST_COMPLETED)
                 for fut in done:
                     item = running.pop(fut)
                     yield item, fut.result()
         except cf.process.BrokenProcessPool as exc:
             raise LeaderlabError(f"a worker process died ({exc}); run again to resume") from None
+        finally:
+            if running:  # stopped early or failed: do not wait for the queued tasks
+                self._shutdown(abort=True)
 
 
 # -- dask ----------------------------------------------------------------------------------------
@@ -230,7 +236,7 @@ class DaskExecutor:
         except Exception:  # pragma: no cover
             return max(1, self.workers)
 
-    def run(self, fn, shared, items):
+    def run(self, fn, shared, items, should_stop=lambda: False):
         from distributed import as_completed
 
         client = self._client
@@ -253,7 +259,10 @@ class DaskExecutor:
 
         try:
             refill()
-            while futures:
+            while futures and not should_stop():
+                if not ac.has_ready():
+                    time.sleep(0.02)
+                    continue
                 fut = next(ac)
                 item = futures.pop(fut)
                 result = fut.result()

@@ -30,7 +30,9 @@ used.
 
 import hashlib
 import json
+import signal
 import sys
+import threading
 import time
 
 import numpy as np
@@ -151,9 +153,73 @@ def _estimate_sample(missing):
     return sorted({int(round(i)) for i in np.linspace(0, len(missing) - 1, m)})
 
 
+class _StopRequest:
+    """First Ctrl-C (or SIGTERM): stop after the running task, keeping every finished row.
+
+    A second one raises KeyboardInterrupt at once. Installed only in the main thread. Stopping
+    between tasks, not inside one, matters: an interrupt inside compiled code (numba) surfaces as
+    an unrelated error.
+    """
+
+    def __init__(self, quiet):
+        self.quiet = quiet
+        self.requested = False
+        self._old = {}
+
+    def _handler(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        _say(self.quiet, "stopping after the running tasks (Ctrl-C again to stop at once)")
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+    def __call__(self):
+        return self.requested
+
+
 def _say(quiet, text):
     if not quiet:
         print(f"leaderlab: {text}", file=sys.stderr, flush=True)
+
+
+def _estimate(cfg, missing, task_fn, accept, flush, stop, executor, workers, scheduler, quiet):
+    """Run a few tasks here, print the estimated duration; return the tasks still missing."""
+    from ._executors import _LimitedThreads, default_workers
+    from ._progress import format_duration
+
+    sample = _estimate_sample(missing)
+    secs = []
+    t_budget = time.perf_counter()
+    with _LimitedThreads():
+        for i in sample:
+            if stop():
+                break
+            result = task_fn(cfg, missing[i])
+            secs.append(result["seconds"])
+            accept(result)
+            if time.perf_counter() - t_budget > _ESTIMATE_SECONDS:
+                break
+    flush()
+    taken = set(sample[: len(secs)])
+    rest = [t for i, t in enumerate(missing) if i not in taken]
+    if secs:
+        n_workers = 1 if executor == "serial" else (workers or default_workers())
+        per_task = float(np.mean(secs))
+        where = f"{executor}{' at ' + scheduler if scheduler else ''}"
+        _say(quiet, f"{len(missing)} tasks to run ({len(cfg['models'])} models each); {per_task:.3g} s "
+                    f"per task over {len(secs)} timed tasks -> about "
+                    f"{format_duration(per_task * len(rest) / n_workers)} more with {n_workers} "
+                    f"worker{'s' if n_workers != 1 else ''} ({where})")
+    return rest
 
 
 def run_sweep(config, db_path, *, executor="processes", workers=None, scheduler=None, quiet=False,
@@ -183,11 +249,12 @@ def run_sweep(config, db_path, *, executor="processes", workers=None, scheduler=
 
     Notes
     -----
-    Only this process writes the database, in transactions of finished tasks. On Ctrl-C the
-    finished rows are committed, workers are stopped and ``KeyboardInterrupt`` is raised again.
+    Only this process writes the database, in transactions of finished tasks. On Ctrl-C (or
+    SIGTERM) the running tasks finish (processes: are dropped), the finished rows are committed
+    and ``KeyboardInterrupt`` is raised; a second Ctrl-C raises at once.
     """
     from ._config import config_hash, load_config
-    from ._executors import default_workers, make_executor
+    from ._executors import make_executor
     from ._progress import Progress, format_duration
     from ._results_db import ResultsDB, library_versions
 
@@ -230,45 +297,27 @@ def run_sweep(config, db_path, *, executor="processes", workers=None, scheduler=
             if len(buffer) >= _FLUSH_ROWS or time.monotonic() - last_flush >= _FLUSH_SECONDS:
                 flush()
 
+        stop = _StopRequest(quiet)
         try:
-            # The estimate: a few real tasks timed here; their rows are kept.
-            if missing and estimate and not quiet:
-                from ._executors import _LimitedThreads
-
-                sample = _estimate_sample(missing)
-                secs = []
-                t_budget = time.perf_counter()
-                with _LimitedThreads():
-                    for i in sample:
-                        result = task_fn(cfg, missing[i])
-                        secs.append(result["seconds"])
-                        accept(result)
-                        if time.perf_counter() - t_budget > _ESTIMATE_SECONDS:
-                            break
+            with stop:
+                # The estimate: a few real tasks timed here; their rows are kept.
+                if missing and estimate and not quiet:
+                    missing = _estimate(cfg, missing, task_fn, accept, flush, stop, executor, workers,
+                                        scheduler, quiet)
+                progress = Progress(len(tasks), len(tasks) - len(missing), quiet=quiet)
+                if missing and not stop():
+                    with ex:
+                        for _item, result in ex.run(task_fn, cfg, missing, should_stop=stop):
+                            accept(result)
+                            progress.update(1)
                 flush()
-                taken = set(sample[: len(secs)])
-                missing = [t for i, t in enumerate(missing) if i not in taken]
-                n_workers = 1 if executor == "serial" else (workers or default_workers())
-                if executor == "dask" and scheduler:
-                    n_workers = workers or n_workers
-                per_task = float(np.mean(secs))
-                _say(quiet, f"{len(missing) + len(secs)} tasks to run ({len(cfg['models'])} models each); "
-                            f"{per_task:.3g} s per task over {len(secs)} timed tasks -> about "
-                            f"{format_duration(per_task * len(missing) / n_workers)} with "
-                            f"{n_workers} worker{'s' if n_workers != 1 else ''} ({executor})")
-            progress = Progress(len(tasks), len(tasks) - len(missing), quiet=quiet)
-            if missing:
-                with ex:
-                    for _item, result in ex.run(task_fn, cfg, missing):
-                        accept(result)
-                        progress.update(1)
-            flush()
-            progress.close()
+                progress.close()
+                if stop():
+                    raise KeyboardInterrupt
         except KeyboardInterrupt:
             flush()
             summary["interrupted"] = True
-            seconds = time.perf_counter() - t_session
-            db.add_wall_seconds(seconds, finished=False)
+            db.add_wall_seconds(time.perf_counter() - t_session, finished=False)
             _say(quiet, f"interrupted: {summary['tasks_computed']} tasks stored in this session; "
                         "run the same command again to resume")
             raise

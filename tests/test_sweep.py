@@ -1,0 +1,287 @@
+"""Sweeps end to end with the real select_leaders and simulate, on tiny networks.
+
+Identical rows whatever the executor (serial, processes, a dask LocalCluster, a dask scheduler and
+worker started as processes); resume after deleting rows, after SIGKILL and after Ctrl-C; seeds
+from the task's key; timeouts; the CLI's refusals with exit status 2.
+"""
+
+import json
+import os
+import signal
+import socket
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from leaderlab import LeaderlabError, convergence_rate
+from leaderlab._config import load_config, make_network
+from leaderlab._results_db import read_results, read_run_info
+from leaderlab._sweep import network_seed, run_sweep, tasks_of
+
+TIMING = ["selection_seconds", "simulation_seconds"]
+
+SMALL = {
+    "name": "small",
+    "seed": 7,
+    "repetitions": 2,
+    "ks": [1, 2],
+    "network": {"generator": "random_geometric", "n": 10, "side": 3.0, "radius": 1.5},
+    "methods": {"random": {}, "max_degree": {}, "kmeans": {}},
+    "models": ["euler", "saturated"],
+    "error": 1e-4,
+    "max_steps": 100000,
+}
+
+
+def comparable(df):
+    return df.drop(columns=TIMING).reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    path = tmp_path_factory.mktemp("ref") / "serial.sqlite"
+    run_sweep(SMALL, path, executor="serial", quiet=True)
+    return read_results(path)
+
+
+def test_serial_rows_are_complete_and_consistent(reference):
+    cfg = load_config(SMALL)
+    assert len(reference) == len(tasks_of(cfg)) * 2 == 24
+    assert not reference.duplicated(["repetition", "k", "method", "model"]).any()
+    assert reference["converged"].all() and np.isfinite(reference["time"]).all()
+    # One network per repetition, shared by every k, method and model (attempt 0).
+    for rep, g in reference.groupby("repetition"):
+        assert g["network_seed"].nunique() == 1
+        assert g["network_seed"].iloc[0] == network_seed(cfg["seed"], rep)
+    assert reference["network_seed"].nunique() == 2
+    # The same leaders for every model of a task; the stored rate is that of the leaders on the
+    # network drawn again from the stored network_seed.
+    for (rep, k, method), g in reference.groupby(["repetition", "k", "method"]):
+        assert g["leaders"].nunique() == 1 and set(g["model"]) == {"euler", "saturated"}
+        net = make_network(cfg["network"], seed=int(g["network_seed"].iloc[0]))
+        leaders = json.loads(g["leaders"].iloc[0])
+        assert len(leaders) == k
+        assert convergence_rate(net, leaders) == pytest.approx(g["rate"].iloc[0], rel=1e-9)
+
+
+def test_processes_and_local_dask_cluster_give_identical_rows(reference, tmp_path):
+    run_sweep(SMALL, tmp_path / "p.sqlite", executor="processes", workers=2, quiet=True)
+    pd.testing.assert_frame_equal(comparable(read_results(tmp_path / "p.sqlite")), comparable(reference))
+    run_sweep(SMALL, tmp_path / "d.sqlite", executor="dask", workers=2, quiet=True)
+    pd.testing.assert_frame_equal(comparable(read_results(tmp_path / "d.sqlite")), comparable(reference))
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait_for_workers(address, n, timeout=60):
+    from distributed import Client
+
+    with Client(address, timeout="30s") as c:
+        c.wait_for_workers(n, timeout=timeout)
+
+
+def test_dask_scheduler_and_worker_processes_give_identical_rows(reference, tmp_path):
+    dask = Path(sys.executable).with_name("dask")
+    if not dask.exists():
+        pytest.skip("the dask command line is not installed")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs = []
+    try:
+        procs.append(subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                       "--no-dashboard"], stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL, start_new_session=True))
+        procs.append(subprocess.Popen([str(dask), "worker", address, "--nworkers", "2", "--nthreads", "1",
+                                       "--no-dashboard", "--host", "127.0.0.1"],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                      start_new_session=True))
+        _wait_for_workers(address, 2)
+        run_sweep(SMALL, tmp_path / "s.sqlite", executor="dask", scheduler=address, quiet=True)
+    finally:
+        for p in reversed(procs):
+            try:
+                os.killpg(p.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+    pd.testing.assert_frame_equal(comparable(read_results(tmp_path / "s.sqlite")), comparable(reference))
+
+
+def test_resume_computes_only_the_missing_rows(reference, tmp_path):
+    path = tmp_path / "r.sqlite"
+    run_sweep(SMALL, path, executor="serial", quiet=True)
+    with sqlite3.connect(path) as conn:
+        conn.execute("DELETE FROM results WHERE k = 2 AND method = 'kmeans'")
+        conn.execute("DELETE FROM results WHERE repetition = 1 AND method = 'random' AND model = 'saturated'")
+    kept = read_results(path)
+    summary = run_sweep(SMALL, path, executor="serial", quiet=True)
+    assert summary["tasks_computed"] == 2 + 2 and summary["finished"]
+    again = read_results(path)
+    pd.testing.assert_frame_equal(comparable(again), comparable(reference))
+    # Rows that were kept are untouched, timings included.
+    merged = kept.merge(again, on=["repetition", "k", "method", "model"], suffixes=("", "_new"))
+    assert (merged["selection_seconds"] == merged["selection_seconds_new"]).all()
+    assert run_sweep(SMALL, path, executor="serial", quiet=True)["tasks_computed"] == 0
+
+
+def test_on_timeout_record_and_resample(tmp_path):
+    cfg = dict(SMALL, ks=[1], methods={"max_degree": {}}, repetitions=1, max_steps=3)
+    run_sweep(cfg, tmp_path / "rec.sqlite", executor="serial", quiet=True)
+    df = read_results(tmp_path / "rec.sqlite")
+    assert (~df["converged"]).all() and np.isinf(df["time"]).all()
+    assert df["reason"].str.contains("max_steps").all() and (df["attempt"] == 0).all()
+    cfg = dict(cfg, on_timeout="resample", max_resamples=2)
+    run_sweep(cfg, tmp_path / "res.sqlite", executor="serial", quiet=True)
+    df = read_results(tmp_path / "res.sqlite")
+    assert (df["attempt"] == 2).all() and (~df["converged"]).all()
+    assert (df["network_seed"] == network_seed(7, 0, 2)).all()
+    # A network that does converge is not resampled.
+    cfg = dict(cfg, max_steps=100000)
+    run_sweep(cfg, tmp_path / "ok.sqlite", executor="serial", quiet=True)
+    assert (read_results(tmp_path / "ok.sqlite")["attempt"] == 0).all()
+
+
+# -- the command line ----------------------------------------------------------------------------
+def _main(capsys, *args):
+    """The CLI in this process (fast); returns (status, stdout, stderr)."""
+    from leaderlab._cli import main
+
+    status = main(list(args))
+    out = capsys.readouterr()
+    return status, out.out, out.err
+
+
+def _write_toml(path, cfg):
+    lines = []
+    for key, value in cfg.items():
+        if not isinstance(value, dict):
+            lines.append(f"{key} = {json.dumps(value)}")
+    lines.append("[network]")
+    lines += [f"{k} = {json.dumps(v)}" for k, v in cfg["network"].items()]
+    for label in cfg["methods"]:
+        lines.append(f"[methods.{label}]")
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_cli_run_summary_export_and_refusals(reference, tmp_path, capsys):
+    toml = _write_toml(tmp_path / "small.toml", SMALL)
+    db = tmp_path / "cli.sqlite"
+    status, _, err = _main(capsys, "run", str(toml), "--db", str(db), "--executor", "serial")
+    assert status == 0, err
+    assert "tasks to run" in err and "about" in err  # the estimate (stderr is not a terminal: no bar)
+    pd.testing.assert_frame_equal(comparable(read_results(db)), comparable(reference))
+    info = read_run_info(db)
+    assert info["finished"] and info["config"] == load_config(SMALL)
+
+    status, out, _ = _main(capsys, "summary", str(db))
+    assert status == 0 and "kmeans" in out and "95%" in out
+    assert out.index("random ") < out.index("max_degree ") < out.index("kmeans ")  # config order
+    for fmt in ("csv", "parquet"):
+        path = tmp_path / f"out.{fmt}"
+        status, _, err = _main(capsys, "export", str(db), "--format", fmt, "-o", str(path))
+        assert status == 0, err
+        back = pd.read_csv(path) if fmt == "csv" else pd.read_parquet(path)
+        assert len(back) == 24 and list(back.columns) == list(reference.columns)
+        assert np.array_equal(back["time"].to_numpy(), reference["time"].to_numpy())
+
+    # A changed config under the same database: refused, one line, nothing lost.
+    changed = _write_toml(tmp_path / "changed.toml", dict(SMALL, seed=8))
+    before = read_results(db)
+    status, _, err = _main(capsys, "run", str(changed), "--db", str(db), "--executor", "serial")
+    assert status == 2 and err.count("\n") == 1
+    assert "different config (differs in: seed)" in err
+    pd.testing.assert_frame_equal(read_results(db), before)
+
+    # Unwritable database paths, a file that is not a database, bad arguments.
+    junk = tmp_path / "junk.sqlite"
+    junk.write_text("not a database\n" * 50)
+    for bad in (tmp_path / "no" / "such" / "dir.sqlite", tmp_path, junk):
+        status, _, err = _main(capsys, "run", str(toml), "--db", str(bad), "--executor", "serial")
+        assert status == 2 and err.count("\n") == 1 and err.startswith("leaderlab: error:"), err
+    assert junk.read_text() == "not a database\n" * 50
+    status, _, err = _main(capsys, "run", "--preset", "tiny", str(toml), "--db", str(db))
+    assert status == 2 and "not both" in err
+
+
+# A config whose run lasts several seconds, for killing part-way.
+LONG = dict(SMALL, name="long", repetitions=12, ks=[1, 2, 3], error=1e-9,
+            network={"generator": "random_geometric", "n": 30, "side": 6.0, "radius": 2.0})
+
+
+def _rows(db):
+    try:
+        with sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=10) as conn:
+            return conn.execute("SELECT COUNT(*) FROM results").fetchone()[0]
+    except sqlite3.DatabaseError:
+        return 0
+
+
+@pytest.fixture(scope="module")
+def long_reference(tmp_path_factory):
+    path = tmp_path_factory.mktemp("long") / "ref.sqlite"
+    run_sweep(LONG, path, executor="serial", quiet=True)
+    return read_results(path)
+
+
+def _start_and_wait(toml, db, min_rows):
+    proc = subprocess.Popen([sys.executable, "-m", "leaderlab._cli", "run", str(toml), "--db", str(db),
+                             "--executor", "serial", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    t0 = time.monotonic()
+    while _rows(db) < min_rows:
+        assert proc.poll() is None, proc.stderr.read()
+        assert time.monotonic() - t0 < 120
+        time.sleep(0.05)
+    return proc
+
+
+def test_interrupted_then_killed_then_resumed_gives_the_uninterrupted_table(long_reference, tmp_path):
+    total = len(long_reference)
+    toml = _write_toml(tmp_path / "long.toml", LONG)
+    db = tmp_path / "k.sqlite"
+    # Ctrl-C: stops cleanly after the running task, exit status 130, finished rows kept.
+    proc = _start_and_wait(toml, db, 1)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    after_int = _rows(db)
+    assert proc.returncode == 130 and "interrupted" in err, err
+    assert 0 < after_int < total, "the run ended before it could be interrupted"
+    # SIGKILL part-way through the resumed run.
+    proc = _start_and_wait(toml, db, after_int + 1)
+    proc.kill()
+    proc.communicate(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+    after_kill = _rows(db)
+    assert after_int < after_kill < total, "the run ended before it could be killed"
+    r = subprocess.run([sys.executable, "-m", "leaderlab._cli", "run", str(toml), "--db", str(db),
+                        "--executor", "serial", "--quiet"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    df = read_results(db)
+    assert len(df) == total and not df.duplicated(["repetition", "k", "method", "model"]).any()
+    pd.testing.assert_frame_equal(comparable(df), comparable(long_reference))
+    info = read_run_info(db)
+    assert info["finished"] is not None and info["rows"] == total
+
+
+def test_run_sweep_rejects_bad_executor_before_touching_the_db(tmp_path):
+    with pytest.raises(LeaderlabError, match="executor == 'threads'"):
+        run_sweep(SMALL, tmp_path / "x.sqlite", executor="threads")
+    with pytest.raises(LeaderlabError, match="--scheduler needs --executor dask"):
+        run_sweep(SMALL, tmp_path / "x.sqlite", executor="serial", scheduler="tcp://127.0.0.1:1")
+    assert not (tmp_path / "x.sqlite").exists()
