@@ -22,8 +22,8 @@ def ffmpeg_available():
     return shutil.which("ffmpeg") is not None or animation.writers.is_available("ffmpeg")
 
 
-def animate_trajectory(trajectory, times, leaders, path, *, edges=None, fps=20, max_frames=200, title=None,
-                       dpi=90):
+def animate_trajectory(trajectory, times, leaders, path, *, edges=None, fps=20, max_frames=120, title=None,
+                       dpi=80):
     """Write an animation of ``trajectory`` (``(m, n, 2)`` positions, m) to ``path``.
 
     ``times`` (``(m,)`` seconds) is shown on each frame. At most ``max_frames`` frames are kept,
@@ -67,6 +67,8 @@ def animate_trajectory(trajectory, times, leaders, path, *, edges=None, fps=20, 
     lead[np.asarray(leaders, dtype=int)] = True
     e = np.asarray(edges, dtype=int) if edges is not None and len(edges) else None
 
+    fig.canvas.draw()  # lay out once; later frames only move artists
+    fig.set_layout_engine("none")
     with writer.saving(fig, str(path), dpi):
         for i in idx:
             x = traj[i]
@@ -79,7 +81,7 @@ def animate_trajectory(trajectory, times, leaders, path, *, edges=None, fps=20, 
     return path
 
 
-def animate_swarm(net, leaders, path, *, model="epuck2", record_every=None, seed=None, fps=20, max_frames=200,
+def animate_swarm(net, leaders, path, *, model="epuck2", record_every=None, seed=None, fps=20, max_frames=120,
                   **simulate_options):
     """Simulate ``net`` with ``leaders`` under ``model`` and write the animation to ``path``.
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._summaries import cell, paired_difference, summarize
+from ._summaries import paired_difference, summarize
 
 __all__ = ["Claim", "evaluate_claims", "CLAIM_TEXTS", "PAPER_KS", "STATUSES", "synthetic_results"]
 
@@ -127,7 +127,8 @@ def _summary_sentence(parts):
             bits.append(f"{p.name}: not evaluable ({p.note})" if p.note else f"{p.name}: not evaluable")
         else:
             s, n = p.support
-            bits.append(f"{p.name}: {p.status} ({s} of {n} cells support it)")
+            note = f"; {p.note}" if p.note else ""
+            bits.append(f"{p.name}: {p.status} ({s} of {n} cells support it{note})")
     return "; ".join(bits) + "."
 
 
@@ -135,6 +136,8 @@ class _Ctx:
     def __init__(self, results, ks):
         self.results = results
         self.summary = summarize(results, metrics=("time", "rate"))
+        self._cells = {(r["method"], r["model"], int(r["k"]), r["metric"]): r
+                       for r in self.summary.to_dict("records")}
         self.methods = set(results["method"].unique()) if len(results) else set()
         self.models = set(results["model"].unique()) if len(results) else set()
         present = sorted(int(k) for k in results["k"].unique()) if len(results) else []
@@ -146,14 +149,19 @@ class _Ctx:
     def means(self, methods, model, k, metric="time", stat="mean"):
         out = {}
         for m in methods:
-            c = cell(self.summary, method=m, model=model, k=k, metric=metric)
-            if c is not None and np.isfinite(c[stat]):
+            c = self._cells.get((m, model, k, metric))
+            if c is not None and c["n"] > 0 and np.isfinite(c[stat]):
                 out[m] = float(c[stat])
         return out
 
     def missing(self, methods, models=()):
         miss = [m for m in methods if m not in self.methods] + [m for m in models if m not in self.models]
         return miss
+
+
+def _without(ctx, methods):
+    missing = [m for m in methods if m not in ctx.methods]
+    return ("evaluated without " + ", ".join(missing) + " (absent from the data)") if missing else ""
 
 
 def _na(name, rule, missing):
@@ -190,7 +198,8 @@ def _claim1(ctx):
             cells.append({"model": model, "k": k, "means_s": mu, "best_other": best_other,
                           "kmeans_minus_best_other_s": pd_ and [pd_["mean"], pd_["ci_low"], pd_["ci_high"]],
                           "supports": mu["kmeans"] < mu[best_other]})
-        parts.append(Part(name=name, status=_part_status(cells), rule=rule, cells=cells))
+        parts.append(Part(name=name, status=_part_status(cells), rule=rule, cells=cells,
+                          note=_without(ctx, FAST)))
     return parts
 
 
@@ -214,7 +223,7 @@ def _claim2(ctx):
             gap = (hi - lo) / lo if lo > 0 else np.inf
             cells.append({"model": model, "k": k, "means_s": mu, "relative_gap": gap,
                           "supports": bool(gap <= SIMILAR_REL)})
-        note = "" if len(present) == 3 else "only " + ", ".join(present) + " present"
+        note = _without(ctx, group)
         parts.append(Part(name=name, status=_part_status(cells), rule=rule, cells=cells, note=note))
     return parts
 
@@ -235,7 +244,8 @@ def _claim3(ctx):
                 continue
             cells.append({"model": LIMITS, "k": k, "means_s": mu,
                           "supports": mu["max_degree"] >= max(mu.values())})
-        parts.append(Part(name=name_a, status=_part_status(cells), rule=rule_a, cells=cells))
+        parts.append(Part(name=name_a, status=_part_status(cells), rule=rule_a, cells=cells,
+                          note=_without(ctx, FAST)))
     rule_b = (f"a cell (euler model, k <= {SMALL_K}) supports it when max_degree's mean convergence time "
               "is below the median of the fast methods' means")
     name_b = f"good for small k (k <= {SMALL_K}) " + MODEL_LABEL[NO_LIMITS]
@@ -251,7 +261,7 @@ def _claim3(ctx):
             med = float(np.median(list(mu.values())))
             cells.append({"model": NO_LIMITS, "k": k, "means_s": mu, "median_s": med,
                           "supports": mu["max_degree"] < med})
-        note = "" if cells else f"no k <= {SMALL_K} in the data"
+        note = _without(ctx, FAST) if cells else f"no k <= {SMALL_K} in the data"
         parts.append(Part(name=name_b, status=_part_status(cells), rule=rule_b, cells=cells, note=note))
     return parts
 
@@ -273,7 +283,8 @@ def _claim4(ctx):
                 continue
             cells.append({"model": model, "k": k, "mean_rates_per_s": mu,
                           "supports": mu["huge_random"] >= max(mu.values())})
-        parts.append(Part(name="huge random best rate", status=_part_status(cells), rule=rule_a, cells=cells))
+        parts.append(Part(name="huge random best rate", status=_part_status(cells), rule=rule_a, cells=cells,
+                          note=_without(ctx, FIG2)))
     miss = ctx.missing(["huge_random", "kmeans"])
     if miss or model is None:
         parts.append(_na("k-means close to it", rule_b, miss))
@@ -310,8 +321,7 @@ def _claim5(ctx):
                 continue
             cells.append({"model": model, "k": k, "spreads_s": sp,
                           "supports": bool(max(g) <= MUCH_SMALLER * min(b))})
-        missing = [m for m in ("kmeans", "huge_random", "greedy", "random") if m not in ctx.methods]
-        note = ("without " + ", ".join(missing)) if missing else ""
+        note = _without(ctx, ("kmeans", "huge_random", "greedy", "random"))
         parts.append(Part(name=name, status=_part_status(cells), rule=rule, cells=cells, note=note))
     return parts
 

@@ -75,7 +75,7 @@ def _save(fig, out_dir, name, formats):
     files = {}
     for fmt in formats:
         path = Path(out_dir) / f"{name}.{fmt}"
-        fig.savefig(path, format=fmt, bbox_inches="tight", metadata=_metadata(fmt))
+        fig.savefig(path, format=fmt, metadata=_metadata(fmt))
         files[fmt] = path
     return files
 

@@ -53,7 +53,7 @@ def register(sub):
     a.add_argument("--model", default="epuck2", help="dynamics model (default: epuck2)")
     a.add_argument("--seed", type=int, default=None, help="seed for the selection and the model")
     a.add_argument("--record-every", type=positive_int, default=None,
-                   help="record every N steps (default: about 200 frames over the run)")
+                   help="record every N steps (default: about 120 frames over the run)")
     a.add_argument("--error", type=float, default=None, help="convergence error, m (default: simulate's)")
     a.add_argument("--fps", type=positive_int, default=20, help="frames per second (default 20)")
     a.add_argument("-o", "--output", required=True, help="output file, .gif or .mp4")

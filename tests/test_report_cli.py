@@ -1,0 +1,70 @@
+"""End to end on the tiny preset: reproduce -> database -> report; report from a DB; animate; errors."""
+
+import re
+
+import numpy as np
+import pytest
+
+from leaderlab._cli import main
+
+PIL = pytest.importorskip("PIL.Image")
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    pytest.importorskip("leaderlab._selection")
+    out = tmp_path_factory.mktemp("tiny")
+    code = main(["reproduce", "--preset", "tiny", "--out", str(out), "--executor", "serial", "--quiet"])
+    assert code == 0
+    return out
+
+
+def test_reproduce_writes_db_figures_and_report(tiny_run, capsys):
+    out = tiny_run
+    assert (out / "results.sqlite").exists()
+    md = (out / "report.md").read_text()
+    page = (out / "report.html").read_text()
+    for name in ("fig1a", "fig1b", "fig3a", "fig3b", "network", "selection_time", "all_rate"):
+        png = out / f"{name}.png"
+        assert png.exists() and (out / f"{name}.svg").exists(), name
+        with PIL.open(png) as im:
+            a = np.asarray(im.convert("L"), dtype=float)
+        assert a.var() > 10, name
+    # tiny has no greedy/huge_random: fig2 is still drawn from the methods it has
+    assert "tiny" in md and "config hash" in md and "preset" in md
+    assert "http://" not in page and "https://" not in page
+    srcs = re.findall(r'(?:src|href)\s*=\s*"([^"]*)"', page)
+    assert srcs and all(s.startswith("data:image/png;base64,") for s in srcs)
+    assert md.count("### Claim") == 6
+
+
+def test_reproduce_again_resumes_and_report_from_db(tiny_run, tmp_path, capsys):
+    db = tiny_run / "results.sqlite"
+    assert main(["reproduce", "--preset", "tiny", "--out", str(tiny_run), "--executor", "serial", "--quiet"]) == 0
+    assert main(["report", str(db), "--out", str(tmp_path / "again")]) == 0
+    text = capsys.readouterr().out
+    assert "claim 1:" in text and "report.html" in text
+    assert (tmp_path / "again" / "report.html").exists()
+
+
+def test_animate_with_method(tmp_path, capsys):
+    pytest.importorskip("leaderlab._selection")
+    net = tmp_path / "n.npz"
+    assert main(["network", "generate", "--n", "15", "--side", "3", "--radius", "1.5", "--seed", "2",
+                 "-o", str(net)]) == 0
+    gif = tmp_path / "swarm.gif"
+    assert main(["animate", str(net), "--method", "kmeans", "-k", "3", "--model", "euler", "--error", "1e-3",
+                 "--seed", "1", "-o", str(gif)]) == 0
+    with PIL.open(gif) as im:
+        assert im.n_frames > 5
+
+
+def test_cli_errors_are_one_line_exit_2(tmp_path, capsys):
+    assert main(["report", str(tmp_path / "missing.sqlite"), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("leaderlab: error:") and "\n" not in err
+    assert main(["reproduce", "--quick", "--preset", "tiny", "--out", str(tmp_path)]) == 2
+    net = tmp_path / "n.npz"
+    main(["network", "generate", "--n", "10", "--side", "3", "--radius", "1.5", "--seed", "2", "-o", str(net)])
+    assert main(["animate", str(net), "--leaders", "0", "-o", str(tmp_path / "x.avi")]) == 2
+    assert main(["animate", str(net), "--method", "kmeans", "-o", str(tmp_path / "x.gif")]) == 2
