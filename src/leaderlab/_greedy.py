@@ -73,24 +73,37 @@ def greedy_naive_leaders(net, k, *, rng):
     return np.sort(np.array(leaders, dtype=np.int64))
 
 
-def secular_smallest(l, w):
+def secular_smallest(l, w, *, only_top=None):
     """Smallest root in ``[l[0], l[1]]`` of ``sum_j w[:, j] / (l[j] - mu)``, for every row of w.
 
     ``l`` ascending (length >= 2), ``w >= 0`` of shape (m, len(l)). This is the smallest
     eigenvalue of ``A`` with row and column i deleted when ``w[i] = V[i, :]**2``.
+
+    With ``only_top=d``, a row stops being refined once its bracket proves its root more than
+    ``d`` below the largest root; its value is then less accurate but still more than ``d`` below
+    the maximum, which is all a caller looking for the maximum needs.
     """
-    lo = np.full(w.shape[0], l[0])
-    hi = np.full(w.shape[0], l[1])
+    lo = np.full(w.shape[0], float(l[0]))
+    hi = np.full(w.shape[0], float(l[1]))
+    active = np.arange(w.shape[0])
+    eps = np.finfo(float).eps
     with np.errstate(divide="ignore", invalid="ignore"):
-        for _ in range(_BISECTION_STEPS):
-            mid = 0.5 * (lo + hi)
-            f = (w / (l[None, :] - mid[:, None])).sum(axis=1)
+        for step in range(_BISECTION_STEPS):
+            a_lo, a_hi = lo[active], hi[active]
+            mid = 0.5 * (a_lo + a_hi)
+            f = (w[active] / (l[None, :] - mid[:, None])).sum(axis=1)
             # f < 0 (or nan from 0/0 at a pole of zero weight, which only arises once the
             # interval has shrunk to rounding) means the root is above mid.
             up = ~(f >= 0)
-            lo = np.where(up, mid, lo)
-            hi = np.where(up, hi, mid)
-            if np.all(hi - lo <= 4 * np.finfo(float).eps * np.maximum(np.abs(hi), 1e-300)):
+            lo[active] = np.where(up, mid, a_lo)
+            hi[active] = np.where(up, a_hi, mid)
+            done = hi[active] - lo[active] <= 4 * eps * np.maximum(np.abs(hi[active]), 1e-300)
+            if only_top is not None and step % 4 == 3:
+                # Roots are bracketed in [lo, hi]: a row whose hi is below the best lo by more
+                # than only_top cannot be near the maximum.
+                done |= hi[active] < lo.max() - only_top
+            active = active[~done]
+            if active.size == 0:
                 break
     return 0.5 * (lo + hi)
 
@@ -137,8 +150,8 @@ def greedy_with_stats(net, k):
             positive = np.zeros(f.size, dtype=bool)
         approx = np.zeros(f.size)
         if positive.any():
-            lam, vec = la.eigh(dense[np.ix_(f, f)], check_finite=False)
-            approx[positive] = secular_smallest(lam, vec[positive] ** 2)
+            lam, vec = la.eigh(dense[np.ix_(f, f)], driver="evd", check_finite=False)
+            approx[positive] = secular_smallest(lam, vec[positive] ** 2, only_top=tol + margin)
         near = np.flatnonzero(approx >= approx.max() - tol - margin)
         if near.size == 1:
             choice = int(f[near[0]])
