@@ -21,6 +21,9 @@ from ._grounded_laplacian import grounded_laplacian, laplacian, leaderless_follo
 from ._convergence_rate import convergence_rate
 from ._selection import METHOD_INFO, METHODS, select_leaders
 from ._simulate import MODELS, SimulationResult, convergence_time, simulate
+from ._config import load_config, preset
+from ._sweep import run_sweep
+from ._results_db import read_results, read_run_info
 
 try:
     __version__ = _version("leaderlab")
@@ -51,4 +54,9 @@ __all__ = [
     "convergence_time",
     "SimulationResult",
     "MODELS",
+    "load_config",
+    "preset",
+    "run_sweep",
+    "read_results",
+    "read_run_info",
 ]
