@@ -111,6 +111,50 @@ def test_euler_auto_always_equals_loop():
     assert decided >= total // 3
 
 
+@pytest.mark.slow
+def test_euler_band_covers_loop_rounding():
+    """Re-measure how far the float loop's error strays from the closed form's model at the
+    stopping step and the step before; the certification band must cover it 5x over."""
+    import scipy.linalg as la
+
+    from leaderlab import _euler_model as em
+    from leaderlab._simulate import Problem, _grounded_rows
+
+    u = np.finfo(float).eps / 2
+    worst = 0.0
+    for seed in range(24):
+        n = [10, 20, 40, 60, 100, 100][seed % 6]
+        dt = [1e-3, 5e-4, 2e-3, 1e-4][seed % 4]
+        weights = (0.0, [50.0, 5.0, 1.0][seed % 3])
+        net = small_network(n, 100 + seed, weights) if n < 100 else ll.random_geometric_network(
+            100, seed=seed, weights=weights)
+        leaders = pick(n, 1 + seed % 5, seed)
+        loop = simulate(net, leaders, dt=dt, method="loop", max_steps=400_000)
+        if not loop.converged or loop.steps < 2:
+            continue
+        s = loop.steps
+        fol = np.setdiff1d(np.arange(n), leaders)
+        prev = simulate(net, leaders, dt=dt, method="loop", max_steps=s - 1).final_state
+        x0 = np.array(net.positions)
+        xs = ll.limit_state(net, leaders, x0)
+        lam, vec = la.eigh(net.laplacian.toarray()[np.ix_(fol, fol)])
+        ip, ix, da = _grounded_rows(net, leaders)
+        pr = Problem(net=net, n=n, d=2, leaders=leaders, followers=fol, x0=x0, target=xs,
+                     limit_full=None, indptr=ip, indices=ix, data=da, l_ff=None, error=5e-10,
+                     dt=dt, max_steps=400_000, criterion="per_axis", record_every=None)
+        delta = em.refined_limit_offset(pr, lam, vec)
+        c = vec.T @ ((x0[fol] - xs) - delta)
+        g = vec.T @ delta
+        mu = 1 - dt * lam
+        band = u * np.abs(x0).max() * max(em.TAU_FLOOR,
+                                          em.TAU_FACTOR * np.sqrt(fol.size) / (dt * lam[0]) ** 2)
+        for q, st in ((s - 1, prev), (s, loop.final_state)):
+            measured = np.sqrt(((st[fol] - xs) ** 2).sum(0))
+            model = np.sqrt(((g + mu[:, None] ** q * c) ** 2).sum(0))
+            worst = max(worst, np.abs(measured - model).max() / band)
+    assert worst < 0.2
+
+
 def test_euler_unstable_step_is_reported():
     net = small_network(20, 3)
     r = simulate(net, [0], model="euler", dt=1.0)

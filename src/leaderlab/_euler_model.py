@@ -19,9 +19,10 @@ iterative refinement with an extended-precision residual) and ``c`` taken about 
 limit. What remains is the loop's own rounding. Its worst kind is stagnation: near the limit a
 coordinate moves by ``dt lambda |e_i|`` per step, a few ulps when ``dt lambda_min`` is small,
 and the rounding of every such increment biases the decay; the loop's error then drifts from
-the exact one, by about ``5e-5 u |x| / (dt lambda_min)^2`` in our measurements. When the
-threshold lies within ``u |x| max(16, 1e-3 / (dt lambda_min)^2)`` of the modelled error at the
-stopping step or the step before, the closed form cannot decide and the compiled loop
+the exact one, by up to about ``1e-4 u |x| sqrt(nf) / (dt lambda_min)^2`` in our measurements.
+When the threshold lies within ``u |x| max(16, 5e-4 sqrt(nf) / (dt lambda_min)^2)`` of the
+modelled error at the stopping step or the step before, the closed form cannot decide and the
+compiled loop
 (the plain loop's floating-point operations) is run instead. Either way the step count is the
 plain loop's; ``info["counted_by"]`` says which way it was found.
 """
@@ -37,12 +38,13 @@ __all__ = ["run", "CLOSED_FORM_MAX", "TAU_FACTOR"]
 # Above this many followers the O(nf^3) eigendecomposition costs more than stepping.
 CLOSED_FORM_MAX = 2000
 # Half-width of the undecidable band around the threshold: u max|x| times
-# max(TAU_FLOOR, TAU_FACTOR / (dt lambda_min)^2). The plain loop's deviation from the refined
-# model was measured at 1.6 to 13 u max|x| for dt lambda_min ~ 5e-3 and at about
-# 5e-5 u max|x| / (dt lambda_min)^2 across dt lambda_min from 2.6e-4 to 5e-3
-# (tests/test_dynamics.py::test_euler_auto_always_equals_loop, marked slow, checks the claim).
+# max(TAU_FLOOR, TAU_FACTOR sqrt(nf) / (dt lambda_min)^2). Over 32 networks (n 10..100, dt 1e-4
+# to 2e-3, weights up to 1, 5, 50) the plain loop's deviation from the refined model at the
+# stopping step was at most 1.8 u max|x| when dt lambda_min > 0.01, and at most
+# 9e-5 u max|x| sqrt(nf) / (dt lambda_min)^2 below: the band is 5x the worst seen
+# (tests/test_dynamics.py::test_euler_band_covers_loop_rounding, marked slow, re-measures it).
 TAU_FLOOR = 16.0
-TAU_FACTOR = 1e-3
+TAU_FACTOR = 5e-4
 _U = np.finfo(np.float64).eps / 2
 
 
@@ -66,8 +68,9 @@ def run(problem, *, seed=None, validate_only=False, method="auto"):
         return params
     nf = problem.followers.size
     dt = problem.dt
-    dense = problem.l_ff.toarray()
-    lam_max_bound = float(np.max(np.sum(np.abs(dense), axis=1)))  # Gershgorin
+    # Gershgorin: |lambda| <= max row sum of |L_FF|, enough to skip the eigensolve for stability.
+    lam_max_bound = float(np.max(np.abs(problem.l_ff).sum(axis=1)))
+    dense = problem.l_ff.toarray() if nf <= CLOSED_FORM_MAX else None
     info = {}
     closed = None
     if method != "loop" and nf <= CLOSED_FORM_MAX:
@@ -83,8 +86,8 @@ def run(problem, *, seed=None, validate_only=False, method="auto"):
 
         rate = convergence_rate(problem.net, problem.leaders)
         if dt * lam_max_bound >= 2.0:
-            lam_max = float(la.eigh(dense, eigvals_only=True, subset_by_index=[nf - 1, nf - 1])[0]) \
-                if nf <= CLOSED_FORM_MAX else _lambda_max_sparse(problem.l_ff)
+            lam_max = (float(la.eigh(dense, eigvals_only=True, subset_by_index=[nf - 1, nf - 1])[0])
+                       if dense is not None else _lambda_max_sparse(problem.l_ff))
             if dt * lam_max >= 2.0:
                 return _unstable(problem, rate, lam_max, params)
     if closed is not None and (closed["decided"] or method == "closed-form"):
@@ -184,7 +187,7 @@ def _closed_form(problem, dense, lam, vec):
     gnorm = float(crit(np.sqrt(np.sum(g * g, axis=0))))
     xscale = float(np.max(np.abs(problem.x0)))
     tau = _U * max(xscale, float(np.max(np.abs(problem.target)))) * max(
-        TAU_FLOOR, TAU_FACTOR / (dt * float(lam[0])) ** 2)
+        TAU_FLOOR, TAU_FACTOR * np.sqrt(lam.size) / (dt * float(lam[0])) ** 2)
     smax = problem.max_steps
 
     def holds(s):

@@ -74,6 +74,13 @@ class SimulationResult:
     trajectory_steps: np.ndarray | None = None
     info: dict = field(default_factory=dict)
 
+    def __post_init__(self):
+        # Frozen means frozen: the arrays are read-only too (copy them to modify).
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, np.ndarray):
+                v.flags.writeable = False
+
     @property
     def trajectory_times(self):
         """Times (s) of the recorded states, or None."""
