@@ -240,7 +240,9 @@ class DaskExecutor:
         from distributed import as_completed
 
         client = self._client
-        [shared_f] = client.scatter([shared], broadcast=True)
+        # The config travels with each task (a few kB): no scatter, which would need workers
+        # to be connected already.
+        shared_f = shared
         pending = deque(items)
         futures = {}
         ac = as_completed()

@@ -212,13 +212,16 @@ def _estimate(cfg, missing, task_fn, accept, flush, stop, executor, workers, sch
     taken = set(sample[: len(secs)])
     rest = [t for i, t in enumerate(missing) if i not in taken]
     if secs:
-        n_workers = 1 if executor == "serial" else (workers or default_workers())
         per_task = float(np.mean(secs))
-        where = f"{executor}{' at ' + scheduler if scheduler else ''}"
-        _say(quiet, f"{len(missing)} tasks to run ({len(cfg['models'])} models each); {per_task:.3g} s "
-                    f"per task over {len(secs)} timed tasks -> about "
-                    f"{format_duration(per_task * len(rest) / n_workers)} more with {n_workers} "
-                    f"worker{'s' if n_workers != 1 else ''} ({where})")
+        compute = per_task * len(rest)
+        head = (f"{len(missing)} tasks to run ({len(cfg['models'])} models each); {per_task:.3g} s per "
+                f"task over {len(secs)} timed tasks -> about ")
+        if executor == "dask" and scheduler and workers is None:
+            _say(quiet, head + f"{format_duration(compute)} of compute, divided by the workers of {scheduler}")
+        else:
+            n_workers = 1 if executor == "serial" else (workers or default_workers())
+            _say(quiet, head + f"{format_duration(compute / n_workers)} with {n_workers} "
+                               f"worker{'s' if n_workers != 1 else ''} ({executor})")
     return rest
 
 

@@ -1,0 +1,118 @@
+"""Sweep throughput: tasks per second on paper-quick, 2 workers against 1, and the paper preset's
+wall time estimated from a timed sample of its tasks.
+
+- Throughput: the ``paper-quick`` preset cut to its first repetitions (every k = 1..9, all six
+  methods, both models), run from an empty database with ``serial`` (one worker) and with
+  ``processes`` and 2 workers; the two tables must be identical. Wall times include starting the
+  worker processes.
+- Paper estimate: one repetition of the ``paper`` preset at a few k spread over 1..90; each
+  task's compute time (selection + every model) is interpolated linearly in k for every method,
+  summed over k = 1..90 and multiplied by the 100 repetitions, then divided by the workers and by
+  the parallel efficiency measured above.
+"""
+
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from _harness import fmt_s, table  # noqa: E402
+
+
+def _run(cfg, executor, workers, directory, tag):
+    from leaderlab._results_db import read_results
+    from leaderlab._sweep import run_sweep
+
+    path = Path(directory) / f"{tag}.sqlite"
+    t0 = time.perf_counter()
+    run_sweep(cfg, path, executor=executor, workers=workers, quiet=True)
+    return time.perf_counter() - t0, read_results(path)
+
+
+def _task_seconds(df):
+    per_task = df.groupby(["repetition", "k", "method"]).agg(
+        sel=("selection_seconds", "first"), sim=("simulation_seconds", "sum"))
+    return (per_task["sel"] + per_task["sim"]).rename("seconds").reset_index()
+
+
+def main(quick=False):
+    from leaderlab._config import load_config, preset
+
+    load = os.getloadavg()[0]
+    lines = ["## Experiment sweeps", ""]
+    with tempfile.TemporaryDirectory() as d:
+        # Warm-up: numba caches and imports in this process.
+        warm = preset("tiny")
+        _run(warm, "serial", 1, d, "warm")
+
+        reps = 1 if quick else 2
+        quick_cfg = preset("paper-quick")
+        cfg = load_config(dict(quick_cfg, repetitions=reps, ks=[1, 2, 3] if quick else quick_cfg["ks"]))
+        n_tasks = reps * len(cfg["ks"]) * len(cfg["methods"])
+        t1, df1 = _run(cfg, "serial", 1, d, "serial")
+        t2, df2 = _run(cfg, "processes", 2, d, "processes")
+        cols = [c for c in df1.columns if c not in ("selection_seconds", "simulation_seconds")]
+        identical = df1[cols].equals(df2[cols])
+        speedup = t1 / t2
+        per_task_1 = _task_seconds(df1)
+        lines += [
+            f"`paper-quick` cut to {reps} repetition{'s' if reps > 1 else ''} (k = {cfg['ks'][0]}.."
+            f"{cfg['ks'][-1]}, six methods, euler and saturated): {n_tasks} tasks, "
+            f"{2 * n_tasks} rows, from an empty database. Load average at the start: {load:.1f} "
+            f"on {os.cpu_count()} cores (the machine is shared).",
+            "",
+            table(["executor", "workers", "wall", "tasks/s", "speed-up", "rows identical"], [
+                ["serial", 1, fmt_s(t1), f"{n_tasks / t1:.2f}", "1.00x", "-"],
+                ["processes", 2, fmt_s(t2), f"{n_tasks / t2:.2f}", f"{speedup:.2f}x",
+                 "yes" if identical else "**NO**"],
+            ]),
+            "",
+            f"Full `paper-quick` (540 tasks): about {fmt_s(540 * t1 / n_tasks)} with 1 worker and "
+            f"{fmt_s(540 * t2 / n_tasks)} with 2 (scaled from the rows above).",
+            "",
+            "Compute time per task (selection + both models), serial, by method:",
+            "",
+            table(["method", "mean per task", "max"], [
+                [m, fmt_s(g["seconds"].mean()), fmt_s(g["seconds"].max())]
+                for m, g in per_task_1.groupby("method", sort=False)
+            ]),
+            "",
+        ]
+
+        # The paper preset: one repetition at a few k, interpolated over k = 1..90.
+        paper = preset("paper")
+        ks = [1, 45, 90] if quick else [1, 5, 10, 20, 30, 45, 60, 75, 90]
+        sample_cfg = load_config(dict(paper, repetitions=1, ks=ks))
+        ts, dfs = _run(sample_cfg, "processes", 2, d, "paper-sample")
+        per = _task_seconds(dfs)
+        all_k = np.arange(1, 91)
+        rows, total = [], 0.0
+        for method, g in per.groupby("method", sort=False):
+            g = g.sort_values("k")
+            cost = float(np.interp(all_k, g["k"], g["seconds"]).sum()) * paper["repetitions"]
+            total += cost
+            rows.append([method, " / ".join(fmt_s(v) for v in g["seconds"]), fmt_s(cost)])
+        efficiency = min(1.0, speedup / 2)
+        wall_2 = total / (2 * efficiency)
+        lines += [
+            f"`paper` preset ({paper['repetitions']} repetitions x 90 k x 6 methods = 54,000 tasks, "
+            f"108,000 rows): compute time measured on one repetition at k = {', '.join(map(str, ks))} "
+            f"({fmt_s(ts)} wall with 2 workers), interpolated linearly in k.",
+            "",
+            table(["method", "seconds per task at the sampled k", "estimated total (1 core)"], rows),
+            "",
+            f"Estimated `paper` wall time: {total / 3600:.1f} h of compute, so about "
+            f"**{wall_2 / 3600:.1f} h with 2 workers** at the measured 2-worker efficiency "
+            f"({efficiency:.0%}). Not measured end to end (it would take that long); the estimate "
+            f"that `leaderlab run` prints before starting comes from the same kind of sample.",
+        ]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(main(quick="--quick" in sys.argv))
