@@ -285,3 +285,26 @@ def test_run_sweep_rejects_bad_executor_before_touching_the_db(tmp_path):
     with pytest.raises(LeaderlabError, match="--scheduler needs --executor dask"):
         run_sweep(SMALL, tmp_path / "x.sqlite", executor="serial", scheduler="tcp://127.0.0.1:1")
     assert not (tmp_path / "x.sqlite").exists()
+
+
+def test_progress_bar_only_on_a_terminal():
+    import io
+
+    from leaderlab._progress import Progress, format_duration
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty = Tty()
+    p = Progress(10, 2, stream=tty, interval=0)
+    p.update(3)
+    p.close()
+    text = tty.getvalue()
+    assert "5/10 tasks" in text and "/s" in text and "ETA" in text and text.endswith("\n")
+    for stream, quiet in ((io.StringIO(), False), (Tty(), True)):
+        p = Progress(10, stream=stream, quiet=quiet, interval=0)
+        p.update(5)
+        p.close()
+        assert stream.getvalue() == ""
+    assert format_duration(3725) == "1h 02m" and format_duration(75) == "1m 15s"
