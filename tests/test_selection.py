@@ -63,7 +63,8 @@ def test_conformance(method):
 def test_metadata(method):
     info = METHOD_INFO[method]
     assert set(info) == {"description", "source", "complexity", "max_n"}
-    assert info["description"] and info["source"] and info["complexity"].startswith("O(") or "about" in info["complexity"]
+    assert info["description"] and info["source"] and "O(" in info["complexity"]
+    assert info["max_n"] is None or info["max_n"] >= 400
     assert METHODS[method].__doc__ and "Examples" in METHODS[method].__doc__
 
 

@@ -237,8 +237,10 @@ def search_subsets(net, chunks, k, *, prune=True, incumbent=None):
             covered = hit.all(axis=1)
         else:
             covered = np.ones(subsets.shape[0], dtype=bool)
-        for s in subsets[~covered]:
-            best.offer(s, 0.0)  # a leaderless component: the rate is exactly 0
+        if not covered.all():
+            # A leaderless component: the rate is exactly 0. Ranks ascend within a chunk, so the
+            # first such set is the lexicographically smallest, the only one the tie rule can keep.
+            best.offer(subsets[np.argmin(covered)], 0.0)
         subsets = subsets[covered]
         if prune and subsets.shape[0]:
             ub = bounds(subsets)
