@@ -39,12 +39,17 @@ def test_reproduce_writes_db_figures_and_report(tiny_run, capsys):
 
 
 def test_reproduce_again_resumes_and_report_from_db(tiny_run, tmp_path, capsys):
+    from leaderlab._config import preset
+    from leaderlab._sweep import run_sweep
+
     db = tiny_run / "results.sqlite"
-    assert main(["reproduce", "--preset", "tiny", "--out", str(tiny_run), "--executor", "serial", "--quiet"]) == 0
-    assert main(["report", str(db), "--out", str(tmp_path / "again")]) == 0
+    # reproduce hands this database to the engine again: nothing is recomputed
+    assert run_sweep(preset("tiny"), db, executor="serial", quiet=True)["tasks_computed"] == 0
+    assert main(["report", str(db), "--out", str(tmp_path / "again"), "--formats", "png", "--no-network"]) == 0
     text = capsys.readouterr().out
     assert "claim 1:" in text and "report.html" in text
     assert (tmp_path / "again" / "report.html").exists()
+    assert (tmp_path / "again" / "fig1a.png").exists() and not (tmp_path / "again" / "fig1a.svg").exists()
 
 
 def test_animate_with_method(tmp_path, capsys):
@@ -54,9 +59,9 @@ def test_animate_with_method(tmp_path, capsys):
                  "-o", str(net)]) == 0
     gif = tmp_path / "swarm.gif"
     assert main(["animate", str(net), "--method", "kmeans", "-k", "3", "--model", "euler", "--error", "1e-3",
-                 "--seed", "1", "-o", str(gif)]) == 0
+                 "--seed", "1", "--frames", "8", "-o", str(gif)]) == 0
     with PIL.open(gif) as im:
-        assert im.n_frames > 5
+        assert 2 <= im.n_frames <= 8
 
 
 def test_cli_errors_are_one_line_exit_2(tmp_path, capsys):
@@ -68,3 +73,15 @@ def test_cli_errors_are_one_line_exit_2(tmp_path, capsys):
     main(["network", "generate", "--n", "10", "--side", "3", "--radius", "1.5", "--seed", "2", "-o", str(net)])
     assert main(["animate", str(net), "--leaders", "0", "-o", str(tmp_path / "x.avi")]) == 2
     assert main(["animate", str(net), "--method", "kmeans", "-o", str(tmp_path / "x.gif")]) == 2
+
+
+@pytest.mark.slow
+def test_reproduce_quick_end_to_end(tmp_path):
+    """The README's main command (minutes on 2 cores): every paper figure drawn, claims 1-5 evaluated."""
+    from leaderlab._reproduce import reproduce
+
+    out = reproduce(tmp_path, quick=True, quiet=True)
+    drawn = {f.name for f in out["figures"] if not f.skipped}
+    assert {"fig1a", "fig1b", "fig2a", "fig2b", "fig2c", "fig3a", "fig3b", "network"} <= drawn
+    assert [c.status != "not evaluable" for c in out["claims"]] == [True] * 5 + [False]
+    assert out["seconds"] < 600

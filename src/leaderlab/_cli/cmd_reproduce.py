@@ -37,6 +37,8 @@ def register(sub):
     p.add_argument("db", help="results database (SQLite)")
     p.add_argument("--out", required=True, help="output directory (created if missing)")
     p.add_argument("--no-network", action="store_true", help="skip the network picture")
+    p.add_argument("--formats", default="png,svg", type=_formats,
+                   help="comma-separated figure formats (default png,svg; png is always written)")
     p.set_defaults(func=_report)
 
     a = sub.add_parser(
@@ -53,11 +55,22 @@ def register(sub):
     a.add_argument("--model", default="epuck2", help="dynamics model (default: epuck2)")
     a.add_argument("--seed", type=int, default=None, help="seed for the selection and the model")
     a.add_argument("--record-every", type=positive_int, default=None,
-                   help="record every N steps (default: about 120 frames over the run)")
+                   help="record every N steps (default: about --frames frames over the run)")
     a.add_argument("--error", type=float, default=None, help="convergence error, m (default: simulate's)")
     a.add_argument("--fps", type=positive_int, default=20, help="frames per second (default 20)")
+    a.add_argument("--frames", type=positive_int, default=120, help="at most this many frames (default 120)")
     a.add_argument("-o", "--output", required=True, help="output file, .gif or .mp4")
     a.set_defaults(func=_animate)
+
+
+def _formats(text):
+    import argparse
+
+    fmts = [f.strip().lower() for f in text.split(",") if f.strip()]
+    bad = [f for f in fmts if f not in ("png", "svg", "pdf")]
+    if bad or not fmts:
+        raise argparse.ArgumentTypeError(f"formats must be among png, svg, pdf; got {text!r}")
+    return tuple(dict.fromkeys(["png", *fmts]))
 
 
 def _executor(args):
@@ -91,7 +104,7 @@ def _reproduce(args):
 def _report(args):
     from .._reproduce import report_from_db
 
-    out = report_from_db(args.db, args.out, network=not args.no_network)
+    out = report_from_db(args.db, args.out, network=not args.no_network, formats=args.formats)
     _print_outcome(out)
     return 0
 
@@ -117,7 +130,7 @@ def _animate(args):
         leaders = select_leaders(net, args.k, method=args.method, seed=args.seed)
     opts = {} if args.error is None else {"error": args.error}
     path, res = animate_swarm(net, leaders, args.output, model=args.model, record_every=args.record_every,
-                              seed=args.seed, fps=args.fps, **opts)
+                              seed=args.seed, fps=args.fps, max_frames=args.frames, **opts)
     state = f"converged at t = {res.time:.3f} s" if res.converged else f"did not converge ({res.reason})"
     print(f"wrote {path}: {len(leaders)} leaders, model {args.model}, {state}")
     return 0
