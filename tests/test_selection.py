@@ -240,3 +240,12 @@ def test_random_is_uniform_enough_and_seeded():
         counts[select_leaders(net, 3, "random", seed=s)] += 1
     assert counts.sum() == 1800 and np.all(np.abs(counts - 180) < 60)
     assert not np.array_equal(select_leaders(net, 5, "random", seed=1), select_leaders(net, 5, "random", seed=2))
+
+
+@pytest.mark.parametrize("ring", [False, True])
+def test_exact_1d_equals_exhaustive_on_longer_weighted_graphs(ring):
+    # Long enough that the evenly-spaced floor skips most segments.
+    net = weighted_path(24, seed=7, ring=ring)
+    for k in (1, 3, 4):
+        a, b = select_leaders(net, k, "exact_1d"), select_leaders(net, k, "exhaustive")
+        assert np.array_equal(a, b), k

@@ -7,6 +7,9 @@ rate is the minimum over the segments of their smallest eigenvalues. A dynamic p
 the position of each leader maximises that minimum exactly: O(k n^2) for a path after the
 O(n^2) segment eigenvalues (each O(n) by bisection on a tridiagonal matrix), and n such
 programmes for a ring, one per position of a first leader (O(k n^3), as the paper states).
+Segments whose eigenvalue is below the rate of evenly spaced leaders are in no optimal placement
+and are skipped, which makes the eigenvalue work about O(n (n / k)^2) on even weights.
+Segment eigenvalues are bisected on Sturm counts, compiled with numba.
 
 Among optimal sets (within the tie tolerance of :mod:`leaderlab._scoring`) the one returned is
 the smallest in the order along the graph, starting at the lowest-id end of a path, or at node 0
@@ -19,15 +22,15 @@ S. Patterson, N. McGlohon, K. Dyagilev, "Optimal k-leader selection for coherenc
 rate in one-dimensional networks", IEEE Transactions on Control of Network Systems, 2016.
 """
 
+import numba
 import numpy as np
-from scipy.linalg import eigvalsh_tridiagonal
 
 from ._errors import LeaderlabError
-from ._scoring import check_dense_size, single_threaded, tie_tol
+from ._scoring import CHOLESKY_RTOL, check_dense_size, exact_rate, matrix_scale, single_threaded, tie_tol
 
 __all__ = ["exact_1d_leaders", "graph_order", "MAX_N"]
 
-MAX_N = 500
+MAX_N = 1000
 
 
 def graph_order(net):
@@ -57,57 +60,101 @@ def graph_order(net):
     return shape, np.array(order, dtype=np.int64)
 
 
-def _segment_table(diag, off, cyclic):
-    """T[a, length] = lambda_min of the tridiagonal block of ``length`` nodes from position a
-    (wrapping around when cyclic); ``inf`` for length 0 (an empty segment imposes nothing)."""
-    n = diag.size
-    max_len = n - 1 if cyclic else n
+@numba.njit(cache=True, nogil=True)
+def _segment_table_kernel(diag, off2, cyclic, n, max_len, scale, lower, floor):
     table = np.full((n, max_len + 1), np.inf)
+    eps = np.finfo(np.float64).eps
+    pivmin = max(scale, 1e-300) * eps * eps
     for a in range(n):
         top = max_len if cyclic else n - a
-        idx = (a + np.arange(top)) % n
-        d = diag[idx]
-        e = off[idx[:-1]]  # off[i] couples position i and i + 1 (mod n)
+        upper = scale  # lambda_min of a longer segment is at most that of a shorter one
         for length in range(1, top + 1):
-            table[a, length] = eigvalsh_tridiagonal(
-                d[:length], e[:length - 1], select="i", select_range=(0, 0), check_finite=False
-            )[0]
+            lo, hi = lower, upper
+            while hi - lo > 2 * eps * max(abs(lo), abs(hi)) + pivmin:
+                x = 0.5 * (lo + hi)
+                # Sturm count: the number of eigenvalues below x is the number of negative
+                # pivots of T - x I (Gaussian elimination on a tridiagonal matrix).
+                # The count up to this length is >= 1 as soon as one pivot is negative.
+                neg = 0
+                q = diag[a] - x
+                if abs(q) < pivmin:
+                    q = -pivmin
+                if q < 0:
+                    neg = 1
+                i = 1
+                while neg == 0 and i < length:
+                    q = diag[a + i] - x - off2[a + i - 1] / q
+                    if abs(q) < pivmin:
+                        q = -pivmin
+                    if q < 0:
+                        neg = 1
+                    i += 1
+                if neg >= 1:
+                    hi = x
+                else:
+                    lo = x
+            value = 0.5 * (lo + hi)
+            if value < floor:
+                # This segment and every longer one from a (interlacing) are below a rate that
+                # a known placement reaches: they are in no optimal placement.
+                table[a, length:] = -np.inf
+                break
+            table[a, length] = value
+            upper = hi
     return table
 
 
-def _backward(seg, m, k):
-    """B[j][p] for j = 0..k-1: the best minimum over the segments right of the j-th leader at
-    position p, with leaders j+1..k-1 still to place, on a path of m positions.
+def _segment_table(diag, off, cyclic, floor=-np.inf):
+    """T[a, length] = lambda_min of the tridiagonal block of ``length`` nodes from position a
+    (wrapping around when cyclic); ``inf`` for length 0 (an empty segment imposes nothing).
 
-    ``seg(a, b)`` gives lambda_min of positions a..b-1 as an array broadcast over a and b.
+    Computed by bisection on Sturm counts (as LAPACK's stebz does), to full precision; by
+    interlacing, lambda_min of a segment bounds that of every longer one from the same start,
+    which tightens the brackets. Segments whose eigenvalue is below ``floor`` get ``-inf``, and
+    longer ones from the same start are not computed.
+    """
+    n = diag.size
+    max_len = n - 1 if cyclic else n
+    absoff = np.abs(off)
+    # Gershgorin: every eigenvalue of every segment lies in [lower, scale]; lower = 0 for the
+    # diagonally dominant blocks of a Laplacian.
+    scale = float(np.max(diag + absoff + np.roll(absoff, 1))) + 1.0
+    lower = min(0.0, float(np.min(diag - absoff - np.roll(absoff, 1))))
+    # Arrays written out twice, so that a segment wrapping around a ring reads straight on.
+    diag2 = np.tile(np.asarray(diag, dtype=np.float64), 2)
+    off2 = np.tile(np.asarray(off, dtype=np.float64) ** 2, 2)
+    return _segment_table_kernel(diag2, off2, cyclic, n, max_len, scale, lower, float(floor))
+
+
+def _solve_path(e, m, k, tol):
+    """(value, positions) of the optimal placement of k leaders on a path of m positions.
+
+    ``e[a, b]`` is lambda_min of positions a..b-1 (``inf`` when empty, ``-inf`` when excluded).
+    ``b[j][p]`` is the best minimum over the segments right of leader j placed at p.
     """
     pos = np.arange(m)
+    right_of = pos[:, None] < pos[None, :]  # leader j at p, leader j + 1 at q > p
+    between = e[1:m + 1, :m]  # between[p, q] = segment p+1..q-1
     b = [None] * k
-    b[k - 1] = seg(pos + 1, np.full(m, m))
+    b[k - 1] = e[pos + 1, m]
     for j in range(k - 2, -1, -1):
-        # Leader j at p, leader j + 1 at q > p.
-        mat = np.minimum(seg(pos[:, None] + 1, pos[None, :]), b[j + 1][None, :])
-        mat[pos[:, None] >= pos[None, :]] = -np.inf
-        b[j] = mat.max(axis=1)
-    return b
-
-
-def _solve_path(seg, m, k, tol):
-    """(value, positions) of the optimal placement of k leaders on m path positions."""
-    pos = np.arange(m)
-    b = _backward(seg, m, k)
-    head = seg(np.zeros(m, dtype=np.int64), pos)
-    total = np.minimum(head, b[0])
-    value = float(total.max())
+        b[j] = np.where(right_of, np.minimum(between, b[j + 1][None, :]), -np.inf).max(axis=1)
+    value = float(np.minimum(e[0, :m], b[0]).max())
     chosen = []
     prev = -1
     for j in range(k):
-        gap = seg(np.full(m, prev + 1), pos)
-        ok = (pos > prev) & (np.minimum(gap, b[j]) >= value - tol)
-        p = int(np.flatnonzero(ok)[0])
-        chosen.append(p)
-        prev = p
+        ok = (pos > prev) & (np.minimum(e[prev + 1, :m], b[j]) >= value - tol)
+        prev = int(np.flatnonzero(ok)[0])
+        chosen.append(prev)
     return value, chosen
+
+
+def _path_segments(table, start, m, n):
+    """e[a, b] of :func:`_solve_path` for the m positions start, start+1, ... (mod n)."""
+    a = np.arange(m + 1)[:, None]
+    length = np.arange(m + 1)[None, :] - a
+    e = np.where(length > 0, table[(start + np.minimum(a, m - 1)) % n, np.clip(length, 0, m)], np.inf)
+    return e
 
 
 @single_threaded
@@ -133,31 +180,26 @@ def exact_1d_leaders(net, k, *, rng):
     diag = net.degrees[order]
     nxt = np.roll(order, -1)
     off = -np.asarray(net.weights[order, nxt]).ravel()
+    # The rate of evenly spaced leaders bounds the optimum from below, so segments below it
+    # (long ones) need no eigenvalue: O(n (n/k)^2) segment work instead of O(n^3) for k >> 1.
+    even = order[((np.arange(k) + 0.5) * n / k).astype(np.int64)]
+    floor = exact_rate(net, np.sort(even)) - tol - CHOLESKY_RTOL * matrix_scale(net)
     if shape == "path":
-        table = _segment_table(diag, off, cyclic=False)
-
-        def seg(a, b):
-            a, b = np.broadcast_arrays(a, b)
-            length = np.clip(b - a, 0, None)
-            return table[np.clip(a, 0, n - 1), length]
-
-        _, chosen = _solve_path(seg, n, k, tol)
+        table = _segment_table(diag, off, cyclic=False, floor=floor)
+        _, chosen = _solve_path(_path_segments(table, 0, n, n), n, k, tol)
         return np.sort(order[np.array(chosen)])
 
-    table = _segment_table(diag, off, cyclic=True)
+    table = _segment_table(diag, off, cyclic=True, floor=floor)
     best_value, candidates = -np.inf, []
     m = n - 1
     for p in range(n):
         # Leader at ring position p; the rest is a path of positions p+1..p+n-1 (mod n).
-        def seg(a, b, p=p):
-            a, b = np.broadcast_arrays(a, b)
-            length = np.clip(b - a, 0, None)
-            return table[(p + 1 + np.clip(a, 0, m)) % n, length]
-
         if k == 1:
             value, chosen = float(table[(p + 1) % n, m]), []
         else:
-            value, chosen = _solve_path(seg, m, k - 1, tol)
+            value, chosen = _solve_path(_path_segments(table, p + 1, m, n), m, k - 1, tol)
+        if value == -np.inf:
+            continue
         ids = tuple(sorted([int(order[p])] + [int(order[(p + 1 + c) % n]) for c in chosen]))
         candidates.append((value, ids))
         best_value = max(best_value, value)
