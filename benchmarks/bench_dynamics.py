@@ -75,6 +75,10 @@ def main(quick=False):
         assert r.steps == s_np, (r.steps, s_np)
         rows.append([f"euler, k={k}", s_np, fmt_s(t_np), fmt_s(t_ll), f"{t_np / t_ll:.0f}x",
                      r.info["counted_by"]])
+        t_cf, r_cf = median_time(lambda: ll.simulate(net, leaders, model="euler", method="closed-form"),
+                                 repeat=repeat * 3)
+        rows.append([f"euler, k={k}, method='closed-form' (exact arithmetic)", r_cf.steps, fmt_s(t_np),
+                     fmt_s(t_cf), f"{t_np / t_cf:.0f}x", "closed form, never defers"])
     # euler over many leader sets: how often the closed form defers to the loop
     n_sets = 10 if quick else 40
     sets = [np.sort(rng.choice(100, 1, replace=False)) for _ in range(n_sets)]
@@ -112,8 +116,11 @@ def main(quick=False):
         "criterion holds, timed in the same run.",
         table(["run", "steps", "numpy loop", "leaderlab", "speed-up", "counted by"], rows),
         "`euler` step counts are asserted identical to the numpy loop's. The closed form defers to "
-        "the compiled loop when floating-point rounding of the loop could move the count (see "
-        "`_euler_model`); the mean row includes those runs.",
+        "the compiled loop (the numpy loop's floating-point operations, compiled) when the loop's "
+        "rounding could move the count, i.e. when the threshold falls within the measured rounding "
+        "band of the modelled error (see `_euler_model`); the mean row includes those runs. "
+        "`method='closed-form'` gives the exact-arithmetic count, which can differ from the float "
+        "loop's by a step or more near the threshold.",
         table(["run", "steps", "numpy steps", "numpy loop", "leaderlab", "speed-up", "follower-steps/s"], rows2),
         "`saturated` vs its numpy loop (same cap by the velocity norm); `epuck2`'s numpy loop is "
         "timed on its first 5000 steps and scaled to the full run. Single-threaded numba loops.",
