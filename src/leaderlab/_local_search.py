@@ -24,38 +24,44 @@ MAX_N = 2000
 
 @single_threaded
 def _improve(net, leaders, max_passes):
+    from ._subset_search import _Bounds
+
     tol = tie_tol(net)
     margin = CHOLESKY_RTOL * matrix_scale(net)
     dense = dense_laplacian(net)
+    bounds = _Bounds(dense)
     n = net.n
-    current = list(int(v) for v in leaders)
+    current = np.array(leaders, dtype=np.int64)
+    k = current.size
     rate = exact_rate(net, current)
     for _ in range(max_passes):
+        # Every swap in scan order: leader position by position, followers in increasing id.
+        is_leader = np.zeros(n, dtype=bool)
+        is_leader[current] = True
+        followers = np.flatnonzero(~is_leader)
+        trials = np.repeat(current[None, :], k * followers.size, axis=0)
+        trials[np.arange(trials.shape[0]), np.repeat(np.arange(k), followers.size)] = np.tile(followers, k)
+        # Accept only a gain beyond the tie tolerance (so the search ends). A Rayleigh-quotient
+        # bound below the threshold, or a failed Cholesky factorisation, proves a swap cannot
+        # give one; the order of the scan, and so the result, is as without these tests.
+        threshold = rate + tol - margin
+        candidates = np.flatnonzero(bounds(trials) >= threshold) if threshold > 0 else np.arange(len(trials))
         improved = False
-        for pos in range(len(current)):
-            is_leader = np.zeros(n, dtype=bool)
-            is_leader[current] = True
-            for f in np.flatnonzero(~is_leader):
-                trial = current.copy()
-                trial[pos] = int(f)
-                if not covers_components(net, trial):
-                    continue  # rate 0: never an improvement
-                mask = np.ones(n, dtype=bool)
-                mask[trial] = False
-                # Accept only a gain beyond the tie tolerance (so the search ends); a failed
-                # Cholesky factorisation proves the swap cannot give one.
-                threshold = rate + tol - margin
-                if threshold > 0 and not is_above(submatrix(dense, np.flatnonzero(mask)), threshold):
-                    continue
-                new_rate = exact_rate(net, trial)
-                if new_rate > rate + tol:
-                    current, rate, improved = trial, new_rate, True
-                    break
-            if improved:
+        for t in candidates:
+            trial = trials[t]
+            if not covers_components(net, trial):
+                continue  # rate 0: never an improvement
+            mask = np.ones(n, dtype=bool)
+            mask[trial] = False
+            if threshold > 0 and not is_above(submatrix(dense, np.flatnonzero(mask)), threshold):
+                continue
+            new_rate = exact_rate(net, trial)
+            if new_rate > rate + tol:
+                current, rate, improved = trial.copy(), new_rate, True
                 break
         if not improved:
             break
-    return np.sort(np.array(current, dtype=np.int64)), rate
+    return np.sort(current), rate
 
 
 def local_search_leaders(net, k, *, rng, start="kmeans", start_options=None, max_passes=1000):
@@ -73,10 +79,11 @@ def local_search_leaders(net, k, *, rng, start="kmeans", start_options=None, max
 
     Notes
     -----
-    Swaps are tried leader by leader (in increasing id), follower by follower (increasing id); the
-    first swap that raises the rate by more than the tie tolerance is taken and the scan restarts.
-    Each trial swap costs one Cholesky factorisation of ``L_FF - (rate) I`` (O(n^3 / 3)), which
-    proves most swaps worse without an eigenvalue; only the winners get an eigenvalue. The result
+    Swaps are tried leader by leader (in the order of the current list), follower by follower
+    (increasing id); the first swap that raises the rate by more than the tie tolerance is taken
+    and the scan restarts. Most swaps are proved worse by a Rayleigh-quotient upper bound
+    (O(k^2) each, see :mod:`leaderlab._subset_search`), the rest by a Cholesky factorisation of
+    ``L_FF - rate I`` (O(n^3 / 3)); only improving swaps get an eigenvalue. The result
     is a swap-local optimum and its rate is never below the start's.
 
     Examples
