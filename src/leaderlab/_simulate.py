@@ -273,10 +273,19 @@ def simulate(net, leaders, *, model="euler", error=5e-10, dt=1e-3, max_steps=2_0
     Notes
     -----
     The convergence time is Definition 1: the first time after which the error stays at most
-    ``error`` forever. For the linear models the error norm is monotone (below), so it is the
-    first time the criterion holds; the time-stepping models stop at the first step where the
-    criterion holds, as the paper's loop does, and the state before the first step counts
-    (an initial state within ``error`` converges at time 0).
+    ``error`` forever. For ``continuous``, and for ``euler`` when ``dt * lambda_max(L_FF) < 2``,
+    every axis' error norm is non-increasing (``L_FF`` is symmetric positive definite), so it
+    is the first time the criterion holds; ``euler`` with a larger step diverges and is reported
+    as not converged. The time-stepping models stop at the first step where the criterion
+    holds, as the paper's loop does; for ``saturated`` that is Definition 1's time too (see its
+    module), for ``epuck2`` it is the first entry into the error ball. The state before the
+    first step counts: an initial state within ``error`` converges at time 0.
+
+    ``euler``'s step count equals that of the plain loop ``x = x - dt * (L_g @ x)`` (scipy CSR
+    product, ``L_g`` the Laplacian with the leaders' rows zeroed) exactly; it is computed in
+    closed form, or by a compiled copy of that loop when the loop's rounding could change it
+    (``result.info["counted_by"]``). Option ``method="closed-form"`` gives the exact-arithmetic
+    count instead.
 
     Followers in a connected component without a leader never reach a leader-determined
     limit: the result then has rate 0, ``converged=False`` and a reason, without stepping.
