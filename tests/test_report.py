@@ -76,6 +76,7 @@ def test_report_contents(report):
     # statuses are reported for each claim; agglomerative absent -> claim 6 partly not evaluable
     assert md.count("### Claim") == 6
     assert "absent from the data: agglomerative" in md
+    assert "status over every k" not in md  # only k = 1..3 here
 
 
 def test_report_for_a_database_without_the_papers_models(tmp_path):
@@ -89,4 +90,6 @@ def test_report_for_a_database_without_the_papers_models(tmp_path):
         if not f.skipped:
             _image_ok(f.files["png"])
     assert all(c.status == "not evaluable" for c in res["claims"])
-    assert "not drawn" in (tmp_path / "report.md").read_text()
+    md = (tmp_path / "report.md").read_text()
+    assert "not drawn" in md
+    assert "over every k in the data (k = 2, 12)" in md

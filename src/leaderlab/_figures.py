@@ -193,13 +193,22 @@ def _network_figure(results, run_info, out_dir, formats):
     leaders = {}
     for method in [m for m in plot.METHOD_LABELS if m in set(rows["method"])]:
         leaders[method] = json.loads(rows[rows["method"] == method]["leaders"].iloc[0])
-    clusters = _kmeans_clusters(net, k, cfg, seed)
+    if "kmeans" in leaders:
+        # The k-means partition is "nearest centre"; the stored leaders are the nodes nearest the
+        # centres, so the nearest-leader cells show the clusters consistently with the leaders drawn.
+        lead = np.asarray(leaders["kmeans"], dtype=int)
+        d = np.linalg.norm(net.positions[:, None, :] - net.positions[lead][None, :, :], axis=2)
+        clusters = np.argmin(d, axis=1)
+        how = "agents coloured by their nearest k-means leader (the k-means cells)"
+    else:
+        clusters = _kmeans_clusters(net, k, cfg, seed)
+        how = "agents coloured by a k-means clustering of their positions"
     fig, ax = _new_figure((8.2, 6.0))
     plot.plot_network(net, leaders, clusters, ax=ax,
                       title=f"Network of repetition {rep} (n = {net.n}), leaders for k = {k}")
     rec.files = _save(fig, out_dir, "network", formats)
-    rec.caption = (f"Repetition {rep}'s network (seed {seed}): agents coloured by k-means cluster "
-                   f"(k = {k}), edge width proportional to weight, each method's leaders marked.")
+    rec.caption = (f"Repetition {rep}'s network (seed {seed}), k = {k}: {how}, edge width proportional "
+                   "to weight, each method's leaders marked.")
     return rec
 
 

@@ -13,7 +13,8 @@ import platform
 from pathlib import Path
 
 from . import plot
-from ._claims import (CLOSE_REL, FAILS_AT, HOLDS_AT, MUCH_SMALLER, SIMILAR_REL, SMALL_K, evaluate_claims)
+from ._claims import (CLOSE_REL, FAILS_AT, HOLDS_AT, MUCH_SMALLER, PAPER_KS, SIMILAR_REL, SMALL_K,
+                      evaluate_claims)
 from ._figures import build_figures, rate_model
 from ._summaries import CONFIDENCE, rank_methods, summarize
 
@@ -98,7 +99,12 @@ def build_report(results, out_dir, *, run_info=None, formats=("png", "svg"), tit
         verdict.append(f"Our data contradicts the paper on claim(s) {', '.join(map(str, fails))}: "
                        "they do not hold here.")
     if mixed:
-        verdict.append(f"Claim(s) {', '.join(map(str, mixed))} hold only in part (mixed): see the details below.")
+        verdict.append(f"Claim(s) {', '.join(map(str, mixed))} hold only in part (mixed).")
+    failed_parts = [f"claim {c.number}, {p.name}" for c in claims if c.status == "mixed"
+                    for p in c.parts if p.status == "does not hold"]
+    if failed_parts:
+        verdict.append("Where our data contradicts the paper within a mixed claim: "
+                       + "; ".join(failed_parts) + " (does not hold).")
     if na:
         verdict.append(f"Claim(s) {', '.join(map(str, na))} cannot be evaluated: the methods or models they "
                        "need are absent from this database.")
@@ -111,6 +117,13 @@ def build_report(results, out_dir, *, run_info=None, formats=("png", "svg"), tit
                    f"A part holds when at least {HOLDS_AT:.0%} of its cells support it, does not hold at "
                    f"{FAILS_AT:.0%} or fewer, and is mixed in between; a claim holds when all its evaluable parts "
                    "hold, does not hold when none does, and is mixed otherwise."))
+
+    if ks and ks[-1] > PAPER_KS[-1] and any(k in PAPER_KS for k in ks):
+        wide = evaluate_claims(results, ks=ks)
+        B.append(("p", f"The paper says results for larger k are similar to k = 1..9. The same claims over every k "
+                       f"in the data (k = {_ks_text(ks)}):"))
+        B.append(("table", ["#", "status over every k", "numbers behind it"],
+                  [[str(c.number), c.status.upper(), c.summary] for c in wide]))
 
     # --- set-up ----------------------------------------------------------------------------
     B.append(("h", 2, "Set-up"))

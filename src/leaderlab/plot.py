@@ -52,13 +52,18 @@ _ORDER = list(METHOD_LABELS)
 _MARKERS = "osD^vP*Xh<>pd"
 
 
+_COLORS = {
+    "random": "tab:blue", "max_degree": "tab:orange", "average_degree": "tab:green", "kmeans": "tab:red",
+    "greedy": "tab:purple", "huge_random": "black", "kmeans_max_degree": "tab:brown",
+    "agglomerative": "tab:pink", "spectral": "tab:cyan", "greedy_naive": "tab:olive",
+    "local_search": "tab:gray", "exhaustive": "gold", "exact_1d": "navy",
+}
+_SPARE = ("darkgreen", "crimson", "teal", "sienna", "slateblue", "darkkhaki")
+
+
 def method_color(method):
     """A fixed colour per method, so a method looks the same in every figure."""
-    import matplotlib
-
-    cmap = matplotlib.colormaps["tab20" if len(_ORDER) > 10 else "tab10"]
-    i = _ORDER.index(method) if method in _ORDER else (sum(map(ord, method)) % 20)
-    return cmap((2 * i) % 20 if i < 10 else (2 * (i - 10) + 1) % 20)
+    return _COLORS.get(method) or _SPARE[sum(map(ord, method)) % len(_SPARE)]
 
 
 def _marker(method):
@@ -211,8 +216,12 @@ def plot_network(net, leaders_by_method=None, clusters=None, *, ax=None, title=N
     edges = LineCollection(segs, linewidths=widths, colors="0.55", alpha=0.6, zorder=1)
     ax.add_collection(edges)
     if clusters is not None:
-        agents = ax.scatter(pos[:, 0], pos[:, 1], c=np.asarray(clusters), cmap="tab20", s=22,
-                            edgecolors="k", linewidths=0.3, zorder=2, label="agents (colour: k-means cluster)")
+        import matplotlib
+
+        labels = np.unique(np.asarray(clusters), return_inverse=True)[1]
+        cmap = matplotlib.colormaps["Set2" if labels.max() < 8 else "tab20"]
+        agents = ax.scatter(pos[:, 0], pos[:, 1], c=[cmap(i % cmap.N) for i in labels], s=26, edgecolors="0.2",
+                            linewidths=0.4, zorder=2, label="agents (colour: k-means cluster)")
     else:
         agents = ax.scatter(pos[:, 0], pos[:, 1], c="0.3", s=14, zorder=2, label="agents")
     leaders = {}
