@@ -118,8 +118,11 @@ def greedy_leaders(net, k, *, rng):
     --------
     >>> import numpy as np
     >>> from leaderlab import path_network
-    >>> greedy_leaders(path_network(9), 3, rng=np.random.default_rng(0)).tolist()
-    [1, 4, 7]
+    >>> net = path_network(9)
+    >>> greedy_leaders(net, 3, rng=None).tolist()  # greedy is not optimal: {1, 4, 7} is
+    [0, 4, 7]
+    >>> bool((greedy_leaders(net, 3, rng=None) == greedy_naive_leaders(net, 3, rng=None)).all())
+    True
     """
     return greedy_with_stats(net, k)[0]
 
