@@ -40,6 +40,16 @@ def _task_seconds(df):
     return (per_task["sel"] + per_task["sim"]).rename("seconds").reset_index()
 
 
+def _share(per, method, all_k):
+    total, part = 0.0, 0.0
+    for m, g in per.groupby("method"):
+        g = g.sort_values("k")
+        cost = float(np.interp(all_k, g["k"], g["seconds"]).sum())
+        total += cost
+        part += cost if m == method else 0.0
+    return part / total if total else float("nan")
+
+
 def main(quick=False):
     from leaderlab._config import load_config, preset
 
@@ -108,8 +118,15 @@ def main(quick=False):
             "",
             f"Estimated `paper` wall time: {total / 3600:.1f} h of compute, so about "
             f"**{wall_2 / 3600:.1f} h with 2 workers** at the measured 2-worker efficiency "
-            f"({efficiency:.0%}). Not measured end to end (it would take that long); the estimate "
-            f"that `leaderlab run` prints before starting comes from the same kind of sample.",
+            f"({efficiency:.0%}), {total / 7200:.1f} h at perfect scaling. Not measured end to end "
+            f"(it would take that long); the estimate that `leaderlab run` prints before starting "
+            f"comes from the same kind of sample. `huge_random` is "
+            f"{_share(per, 'huge_random', all_k):.0%} of the compute.",
+            "",
+            "Caveat: this machine's 2 cores were shared with other jobs during the run (load "
+            f"average {load:.1f} at the start, {os.getloadavg()[0]:.1f} at the end), so the "
+            "2-worker speed-up and the per-task times above are lower bounds of what an idle "
+            "machine gives; the rows are identical whatever the executor and worker count.",
         ]
     return "\n".join(lines)
 
