@@ -196,6 +196,8 @@ def build_report(results, out_dir, *, run_info=None, formats=("png", "svg"), tit
         if r.empty:
             continue
         unit = "s" if metric == "time" else "1/s"
+        B.append(("h", 3, "By convergence time (every model)" if metric == "time" else
+                  f"By convergence rate (model {use[0]}; the rate does not depend on the model)"))
         rows = [[m, plot.METHOD_LABELS.get(x.method, x.method), _fmt(x.mean_rank, 3), str(x.wins), str(x.blocks),
                  _fmt(x.mean_metric)] for m, x in zip(r["model"], r.itertuples())]
         B.append(("table", ["model", "method", "mean rank", "ranked first", "blocks", f"mean {metric} ({unit})"],
