@@ -81,7 +81,7 @@ def test_report_contents(report):
 
 def test_report_for_a_database_without_the_papers_models(tmp_path):
     df = synthetic_results({("kmeans", "epuck2"): 4.0, ("exhaustive", "epuck2"): 3.0}, ks=[2, 12], repetitions=3)
-    res = write_report(df, tmp_path, run_info={}, formats=("png",), network=False)
+    res = write_report(df, tmp_path, run_info={"n_rows": 100, "rows": len(df)}, formats=("png",), network=False)
     skipped = {f.name: f.skipped for f in res["figures"] if f.skipped}
     assert set(skipped) >= {"fig1a", "fig1b", "fig2b", "fig3b"}
     assert "fig2a" not in skipped  # the rate does not depend on the model: drawn from epuck2's rows
@@ -92,4 +92,5 @@ def test_report_for_a_database_without_the_papers_models(tmp_path):
     assert all(c.status == "not evaluable" for c in res["claims"])
     md = (tmp_path / "report.md").read_text()
     assert "not drawn" in md
+    assert f"INCOMPLETE: {len(df)} of 100 result rows" in md
     assert "over every k in the data (k = 2, 12)" in md

@@ -108,6 +108,9 @@ def build_report(results, out_dir, *, run_info=None, formats=("png", "svg"), tit
     if na:
         verdict.append(f"Claim(s) {', '.join(map(str, na))} cannot be evaluated: the methods or models they "
                        "need are absent from this database.")
+    if run_info.get("n_rows") and run_info.get("rows") is not None and run_info["rows"] < run_info["n_rows"]:
+        verdict.insert(0, f"This run is INCOMPLETE: {run_info['rows']} of {run_info['n_rows']} result rows are stored "
+                          "(run the same command again to resume); everything below uses the rows present.")
     B.append(("p", " ".join(verdict)))
     B.append(("p", "How a claim is decided (fixed in advance, not tuned to agree with the paper): claims are "
                    "checked cell by cell, a cell being one model and one k, over k = 1..9 (the paper's figures) "
