@@ -126,19 +126,26 @@ def _lobpcg_rate(l_ff, tol):
     import pyamg
 
     nf = l_ff.shape[0]
-    block = 4
-    if nf <= 8 * block:  # LOBPCG itself falls back to dense below a few blocks
+    if nf <= 32:  # LOBPCG itself falls back to dense below a few blocks
         return smallest_eigenvalue_dense(l_ff.toarray())
     ml = pyamg.smoothed_aggregation_solver(l_ff, symmetry="hermitian", max_coarse=500)
     m = ml.aspreconditioner(cycle="V")
-    vecs = np.random.default_rng(0).standard_normal((nf, block))
-    # Residual tolerance relative to the matrix scale; the Rayleigh quotient's error is about
-    # the residual squared over the spectral gap, far below the asked tolerance.
-    rtol = max(tol, 1e-15) ** 0.5 * float(l_ff.diagonal().max()) * 1e-3
-    for _ in range(5):  # restarts, in case maxiter ran out before the residual was small
-        vals, vecs = spla.lobpcg(l_ff, vecs, M=m, largest=False, tol=rtol, maxiter=400)
-        v = vecs[:, int(np.argmin(vals))]
-        lam = float(v @ (l_ff @ v) / (v @ v))
-        if np.linalg.norm(l_ff @ v - lam * v) <= 10 * rtol * np.linalg.norm(v):
-            break
+    # One vector: measured faster than blocks of 2 or 4 on geometric networks (fewer flops per
+    # iteration outweigh the extra iterations), and LOBPCG still finds the smallest eigenvalue.
+    vecs = np.random.default_rng(0).standard_normal((nf, 1))
+    scale = float(l_ff.diagonal().max())
+    # The Rayleigh quotient's error is about residual**2 / gap. A first pass to a residual of
+    # 1e-6 of the matrix scale gives lambda to a few digits; the second asks a residual of
+    # 1e-5 * lambda, which puts the relative error of lambda near 1e-10 when the gap is of the
+    # order of lambda, and far below when it is larger (see tests and BENCHMARKS.md).
+    lam = None
+    for rtol in (1e-6 * scale, None):
+        if rtol is None:
+            rtol = min(1e-8 * scale, max(tol, 1e-15) ** 0.5 * 10 * lam)
+        for _ in range(4):  # restarts, in case maxiter ran out first
+            vals, vecs = spla.lobpcg(l_ff, vecs, M=m, largest=False, tol=rtol, maxiter=500)
+            v = vecs[:, 0]
+            lam = float(v @ (l_ff @ v) / (v @ v))
+            if np.linalg.norm(l_ff @ v - lam * v) <= 2 * rtol * np.linalg.norm(v):
+                break
     return lam
