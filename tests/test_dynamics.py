@@ -340,3 +340,11 @@ def test_cli_simulate(tmp_path, capsys):
     assert out["steps"] == r.steps and out["converged"] is True
     assert (tmp_path / "t.png").stat().st_size > 1000
     assert main(["simulate", str(path), "--leaders", "0", "--model", "euler", "--v-max", "1"]) == 2
+
+
+def test_unknown_model_option_is_a_leaderlab_error_listing_the_valid_ones():
+    net = ll.path_network(5)
+    with pytest.raises(ll.LeaderlabError, match=r"unknown option 'vmax'.*v_max, cap"):
+        ll.simulate(net, [0], model="saturated", vmax=1.0)
+    with pytest.raises(ll.LeaderlabError, match="options are: none"):
+        ll.simulate(net, [0], model="continuous", v_max=1.0)

@@ -9,6 +9,8 @@ arrays) and assembles the result.
 
 from dataclasses import dataclass, field, fields
 
+import inspect
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -310,6 +312,14 @@ def simulate(net, leaders, *, model="euler", error=5e-10, dt=1e-3, max_steps=2_0
     leaders = check_leaders(leaders, net.n)
     if model not in runners:
         raise LeaderlabError(f"model == {model!r}, must be one of {', '.join(MODELS)}")
+    options = [p for p in inspect.signature(runners[model]).parameters
+               if p not in ("problem", "seed", "validate_only")]
+    unknown = sorted(set(model_options) - set(options))
+    if unknown:
+        raise LeaderlabError(
+            f"unknown option{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))} for "
+            f"model {model!r}; its options are: {', '.join(options) or 'none'}"
+        )
     if criterion not in CRITERIA:
         raise LeaderlabError(f"criterion == {criterion!r}, must be one of {', '.join(CRITERIA)}")
     error = check_positive_float(error, "error")
