@@ -93,3 +93,22 @@ def test_huge_random_beats_random_and_uses_its_seed():
     assert not np.array_equal(a, b)
     r = ll.convergence_rate(net, a)
     assert all(r >= ll.convergence_rate(net, select_leaders(net, 6, "random", seed=s)) for s in range(20))
+
+
+@pytest.mark.parametrize("n, k", [(100, 45), (100, 50), (100, 80), (124, 62), (70, 35)])
+def test_limb_unranking_equals_python_integer_unranking(n, k):
+    from leaderlab._subset_search import _draw_limbs
+
+    total = math.comb(n, k)
+    limbs = _draw_limbs(total, 300, np.random.default_rng(n + k))
+    ints = [(int(h) << 62) | int(lo) for h, lo in limbs]
+    assert all(0 <= v < total for v in ints)
+    assert np.array_equal(unrank(limbs, n, k), unrank(ints, n, k))
+    for rank in ints[:10]:
+        assert unrank(np.array([_split(rank)]), n, k)[0].tolist() == reference_unrank(rank, n, k)
+    ends = np.array([_split(0), _split(total - 1)])
+    assert unrank(ends, n, k).tolist() == [list(range(k)), list(range(n - k, n))]
+
+
+def _split(v):
+    return [v >> 62, v & ((1 << 62) - 1)]

@@ -26,6 +26,7 @@ reordering cannot change the pick.
 import bisect
 import math
 
+import numba
 import numpy as np
 
 from ._errors import LeaderlabError
@@ -55,6 +56,68 @@ MAX_N = 2000
 # Ranks are unranked in chunks of this many, so exhaustive search runs in bounded memory.
 CHUNK = 1 << 15
 _INT64_SAFE = 1 << 62
+# Ranks beyond int64 are held as two 62-bit limbs (hi, lo), exact up to 2^124 > C(125, 62).
+_LIMB_BITS = 62
+_BOUND_VECTORS = 40
+_LIMB = 1 << _LIMB_BITS
+_LIMB_MAX_TOTAL = 1 << (2 * _LIMB_BITS)
+
+
+def _to_limbs(v):
+    return v >> _LIMB_BITS, v & (_LIMB - 1)
+
+
+def _comb_limbs(n, k):
+    """C(a, b) for a <= n, b <= k as two limb tables (hi, lo), int64."""
+    hi = np.zeros((n + 1, k + 1), dtype=np.int64)
+    lo = np.zeros((n + 1, k + 1), dtype=np.int64)
+    for a in range(n + 1):
+        for b in range(min(a, k) + 1):
+            hi[a, b], lo[a, b] = _to_limbs(math.comb(a, b))
+    return hi, lo
+
+
+@numba.njit(cache=True, nogil=True)
+def _unrank_limbs(r_hi, r_lo, n, k, c_hi, c_lo):
+    limb = np.int64(1) << np.int64(62)
+    m = r_hi.size
+    out = np.empty((m, k), dtype=np.int64)
+    for i in range(m):
+        hi, lo = r_hi[i], r_lo[i]
+        x = 0
+        for j in range(k):
+            while True:
+                ch, cl = c_hi[n - 1 - x, k - 1 - j], c_lo[n - 1 - x, k - 1 - j]
+                # rank < count: element j is x
+                if hi < ch or (hi == ch and lo < cl):
+                    out[i, j] = x
+                    x += 1
+                    break
+                hi -= ch
+                lo -= cl
+                if lo < 0:
+                    lo += limb
+                    hi -= 1
+                x += 1
+    return out
+
+
+def _draw_limbs(total, samples, rng):
+    """``samples`` uniform ranks in ``0..total - 1`` as an (samples, 2) limb array, for
+    ``2^63 <= total <= 2^124``: rejection sampling on (hi, lo) with hi below the next power of
+    two of total's high limb, so each draw is accepted with probability > 1/2."""
+    t_hi, t_lo = _to_limbs(total)
+    hi_bound = 1 << int(t_hi).bit_length()
+    out_hi, out_lo, have = [], [], 0
+    while have < samples:
+        want = 2 * (samples - have) + 16
+        hi = rng.integers(0, hi_bound, size=want, dtype=np.int64)
+        lo = rng.integers(0, _LIMB, size=want, dtype=np.int64)
+        ok = (hi < t_hi) | ((hi == t_hi) & (lo < t_lo))
+        out_hi.append(hi[ok])
+        out_lo.append(lo[ok])
+        have += int(ok.sum())
+    return np.column_stack([np.concatenate(out_hi)[:samples], np.concatenate(out_lo)[:samples]])
 
 
 def _prefix_counts(n, k):
@@ -83,6 +146,10 @@ def unrank(ranks, n, k):
     >>> unrank([0, 1, 9], 5, 3).tolist()
     [[0, 1, 2], [0, 1, 3], [2, 3, 4]]
     """
+    if isinstance(ranks, np.ndarray) and ranks.ndim == 2:  # (m, 2) limbs from _draw_limbs
+        c_hi, c_lo = _comb_limbs(n, k)
+        return _unrank_limbs(np.ascontiguousarray(ranks[:, 0]), np.ascontiguousarray(ranks[:, 1]),
+                             n, k, c_hi, c_lo)
     prefix = _prefix_counts(n, k)
     total = prefix[0][n]
     m = len(ranks)
@@ -125,6 +192,8 @@ def draw_ranks(total, samples, rng):
     """
     if total < 2**63:
         return rng.integers(0, total, size=samples, dtype=np.int64)
+    if total <= _LIMB_MAX_TOTAL:
+        return [(int(h) << _LIMB_BITS) | int(lo) for h, lo in _draw_limbs(total, samples, rng)]
     bits = total.bit_length()
     nbytes = (bits + 7) // 8
     out = []
@@ -141,10 +210,14 @@ def _rank_chunks(total, rng, samples):
         for start in range(0, total, CHUNK):
             yield np.arange(start, min(total, start + CHUNK), dtype=np.int64)
         return
-    ranks = draw_ranks(total, samples, rng)
+    if 2**63 <= total <= _LIMB_MAX_TOTAL:  # the same draws as draw_ranks, kept as limbs
+        ranks = _draw_limbs(total, samples, rng)
+    else:
+        ranks = draw_ranks(total, samples, rng)
     # Duplicate draws score the same set twice and cannot change the pick.
     if isinstance(ranks, np.ndarray):
-        ranks = np.unique(ranks)
+        # Sorted by value: limb rows sort as (hi, lo), which is numeric order.
+        ranks = np.unique(ranks, axis=0) if ranks.ndim == 2 else np.unique(ranks)
     else:
         ranks = sorted(set(ranks))
     for start in range(0, len(ranks), CHUNK):
@@ -224,7 +297,10 @@ def search_subsets(net, chunks, k, *, prune=True, incumbent=None):
     dense = dense_laplacian(net)
     comps = net.components
     ncomp = int(comps.max()) + 1
-    bounds = _Bounds(dense) if prune else None
+    # A set's bounds cost about k^2 * m flops for m test vectors, a Cholesky test (n-k)^3 / 3:
+    # with many leaders the Cholesky test alone is cheaper, so the sets are not ordered by bound.
+    use_bounds = prune and k * k * (min(n, _BOUND_VECTORS) + 1) < (n - k) ** 3 / 3
+    bounds = _Bounds(dense, m_max=_BOUND_VECTORS) if use_bounds else None
     n_eig = 0
     if incumbent is not None:
         best.offer(incumbent, exact_rate(net, incumbent))
@@ -242,7 +318,7 @@ def search_subsets(net, chunks, k, *, prune=True, incumbent=None):
             # first such set is the lexicographically smallest, the only one the tie rule can keep.
             best.offer(subsets[np.argmin(covered)], 0.0)
         subsets = subsets[covered]
-        if prune and subsets.shape[0]:
+        if use_bounds and subsets.shape[0]:
             ub = bounds(subsets)
             order = np.argsort(-ub, kind="stable")
             subsets, ub = subsets[order], ub[order]
@@ -250,7 +326,7 @@ def search_subsets(net, chunks, k, *, prune=True, incumbent=None):
         for i, s in enumerate(subsets):
             threshold = best.rate - tol - margin
             if prune and np.isfinite(best.rate):
-                if ub[i] < threshold:
+                if use_bounds and ub[i] < threshold:
                     break  # sorted by bound: every remaining set is below the best
                 mask[:] = True
                 mask[s] = False
