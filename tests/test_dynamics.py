@@ -312,7 +312,7 @@ def test_bad_input_raises():
                     ({"model": "saturated", "v_max": -1}, "v_max")]:
         with pytest.raises(ll.LeaderlabError, match=msg):
             simulate(net, [0], **kw)
-    with pytest.raises(TypeError):
+    with pytest.raises(ll.LeaderlabError, match="unknown option 'v_max' for model 'euler'"):
         simulate(net, [0], model="euler", v_max=1.0)
 
 

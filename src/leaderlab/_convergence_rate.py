@@ -16,7 +16,7 @@ RATE_METHODS = ("auto", "dense", "sparse", "shift-invert", "lobpcg")
 # "auto" switches from dense LAPACK to sparse solvers above this many followers, and from
 # shift-invert (a sparse LU) to LOBPCG with an AMG preconditioner above SHIFT_INVERT_MAX
 # (measured in BENCHMARKS.md: LU fill-in grows faster than AMG's cost on 2-D geometric graphs).
-DENSE_MAX = 1000
+DENSE_MAX = 400
 SHIFT_INVERT_MAX = 5_000
 
 
