@@ -128,7 +128,14 @@ def _lobpcg_rate(l_ff, tol):
     nf = l_ff.shape[0]
     if nf <= 32:  # LOBPCG itself falls back to dense below a few blocks
         return smallest_eigenvalue_dense(l_ff.toarray())
-    ml = pyamg.smoothed_aggregation_solver(l_ff, symmetry="hermitian", max_coarse=500)
+    # One forward Gauss-Seidel sweep before and one backward after keep the V-cycle symmetric
+    # (LOBPCG needs a symmetric positive definite preconditioner) at half the default's cost;
+    # the iteration count is set by the spectral gap, not by a stronger smoother (measured).
+    ml = pyamg.smoothed_aggregation_solver(
+        l_ff, symmetry="hermitian", max_coarse=500,
+        presmoother=("gauss_seidel", {"sweep": "forward"}),
+        postsmoother=("gauss_seidel", {"sweep": "backward"}),
+    )
     m = ml.aspreconditioner(cycle="V")
     # One vector: measured faster than blocks of 2 or 4 on geometric networks (fewer flops per
     # iteration outweigh the extra iterations), and LOBPCG still finds the smallest eigenvalue.
