@@ -233,6 +233,25 @@ def test_saturated_matches_numpy_loop(cap):
         np.testing.assert_allclose(r.final_state, x_ref, atol=1e-12)
 
 
+@pytest.mark.parametrize("cap,criterion", [("norm", "per_axis"), ("per_axis", "norm")])
+@pytest.mark.parametrize("n,k", [(23, 2), (30, 3), (41, 4)])
+def test_saturated_planar_loop_equals_generic_loop(cap, criterion, n, k):
+    # The planar (d == 2) loop is a separate, reordered kernel; a zero third coordinate changes
+    # no floating-point result, so the generic d == 3 loop is its bit-for-bit reference.
+    net = small_network(n, n)
+    leaders = pick(n, k, n)
+    x2 = np.asarray(net.positions, dtype=float)
+    x3 = np.column_stack([x2, np.zeros(n)])
+    kw = dict(model="saturated", v_max=0.5, cap=cap, criterion=criterion)
+    a = simulate(net, leaders, initial=x2, **kw)
+    b = simulate(net, leaders, initial=x3, **kw)
+    assert a.converged and a.steps == b.steps and a.max_speed == b.max_speed
+    np.testing.assert_array_equal(a.final_state, b.final_state[:, :2])
+    r = simulate(net, leaders, initial=x2, record_every=37, **kw)
+    assert r.steps == a.steps
+    np.testing.assert_array_equal(r.final_state, a.final_state)
+
+
 def test_saturated_paper_network_is_capped_and_slower():
     net = ll.random_geometric_network(100, seed=1)
     leaders = pick(100, 5, 0)

@@ -6,6 +6,12 @@ in increasing column order, the order of scipy's CSR product, and no fast-math f
 (so LLVM does not fuse multiply-adds). With the cap disabled the linear loop therefore performs
 exactly the floating-point operations of the plain loop ``x = x - dt * (L_g @ x)``.
 
+The planar case (d == 2, the paper's) runs in its own loop, :func:`_planar_linear_steps`, on
+the followers' rows compacted with unsigned offsets into the flat state (no wraparound checks)
+and four rows summed at a time (independent chains instead of one latency-bound chain); every
+row is still summed in its own column order and the stepping runs in follower order, so the
+results are bit-for-bit those of the generic loop.
+
 Every loop runs at most ``n_steps`` steps from a given state and returns where it stopped, so
 the caller can run long simulations in chunks (to record a decimated trajectory without
 preallocating it for ``max_steps``).
@@ -36,6 +42,205 @@ def _criterion(sq, error, use_norm):
 
 
 @numba.njit(cache=True, nogil=True)
+def _follower_rows(indptr, indices, data, followers, d):
+    """The followers' rows of the CSR Laplacian, compacted (row ``r`` is follower ``r``), with
+    the column indices premultiplied by ``d`` (offsets into the flat C-order state) and every
+    index unsigned, so the step loops index without wraparound checks."""
+    nf = followers.size
+    rp = np.empty(nf + 1, np.uint64)
+    fo = np.empty(nf, np.uint64)
+    nnz = 0
+    for r in range(nf):
+        i = followers[r]
+        nnz += indptr[i + 1] - indptr[i]
+    cols = np.empty(nnz, np.uint64)
+    w = np.empty(nnz)
+    q = 0
+    rp[0] = 0
+    for r in range(nf):
+        i = followers[r]
+        fo[r] = np.uint64(d * i)
+        for p in range(indptr[i], indptr[i + 1]):
+            cols[q] = np.uint64(d * indices[p])
+            w[q] = data[p]
+            q += 1
+        rp[r + 1] = np.uint64(q)
+    return rp, cols, w, fo
+
+
+@numba.njit(cache=True, nogil=True)
+def _cap2(a0, a1, cap_mode, vmax, vmax2):
+    u0 = -a0
+    u1 = -a1
+    s2 = u0 * u0 + u1 * u1
+    if cap_mode == CAP_NORM:
+        if s2 > vmax2:
+            f = vmax / np.sqrt(s2)
+            u0 = u0 * f
+            u1 = u1 * f
+            s2 = u0 * u0 + u1 * u1
+    elif cap_mode == CAP_PER_AXIS:
+        u0 = min(max(u0, -vmax), vmax)
+        u1 = min(max(u1, -vmax), vmax)
+        s2 = u0 * u0 + u1 * u1
+    return u0, u1, s2
+
+
+@numba.njit(cache=True, nogil=True)
+def _planar_linear_steps(rp, cols, w, fo, x, buf, tgt, dt, error, use_norm, n_steps, cap_mode,
+                         vmax, stop_on_criterion):
+    """The planar (d == 2) step loop of :func:`linear_loop` on flat states ``x, buf`` (views of
+    the (n, 2) C-order states, ``buf`` already a copy of ``x``): the same floating-point
+    operations in the same order as the generic loop, four follower rows at a time so that the
+    CPU overlaps their (sequential, order-preserving) row sums. (Written out by hand: helper
+    functions taking arrays cost reference counting inside the loop.)
+
+    Returns ``(steps, met, max_speed2, odd)``; ``odd`` means the last state is in ``buf``."""
+    nf = fo.size
+    one = np.uint64(1)
+    vmax2 = vmax * vmax
+    max_speed2 = 0.0
+    steps = 0
+    met = False
+    cur = x
+    nxt = buf
+    odd = False
+    G = 4
+    ngroup = nf - nf % G
+    # The sums may be computed in any order of the rows (each row's own terms stay in order,
+    # and the stepping below runs in follower order): group rows of similar lengths, so the
+    # four-row common part is long and the tails short. Per group slot: the row, its range,
+    # and the group's common length.
+    order = np.argsort(rp[1:] - rp[:-1], kind="mergesort")
+    lo = np.empty(nf, np.uint64)
+    hi = np.empty(nf, np.uint64)
+    common = np.empty(nf, np.uint64)
+    for q in range(nf):
+        lo[q] = rp[order[q]]
+        hi[q] = rp[order[q] + 1]
+    for q in range(0, ngroup, G):
+        m = hi[q] - lo[q]
+        for t in range(q + 1, q + G):
+            m = min(m, hi[t] - lo[t])
+        for t in range(q, q + G):
+            common[t] = m
+    sa = np.empty(nf)
+    sb = np.empty(nf)
+    while steps < n_steps:
+        for r in range(0, ngroup, G):
+            pa = lo[r]
+            pb = lo[r + 1]
+            pc = lo[r + 2]
+            pd = lo[r + 3]
+            a0 = a1 = b0 = b1 = c0 = c1 = d0 = d1 = 0.0
+            ea = pa + common[r]
+            while pa < ea:
+                oa = cols[pa]
+                ob = cols[pb]
+                oc = cols[pc]
+                od = cols[pd]
+                wa = w[pa]
+                wb = w[pb]
+                wc = w[pc]
+                wd = w[pd]
+                a0 += wa * cur[oa]
+                a1 += wa * cur[oa + one]
+                b0 += wb * cur[ob]
+                b1 += wb * cur[ob + one]
+                c0 += wc * cur[oc]
+                c1 += wc * cur[oc + one]
+                d0 += wd * cur[od]
+                d1 += wd * cur[od + one]
+                pa += one
+                pb += one
+                pc += one
+                pd += one
+            # The rows' tails, each in order (independent chains the CPU overlaps).
+            e = hi[r]
+            while pa < e:
+                o = cols[pa]
+                c = w[pa]
+                a0 += c * cur[o]
+                a1 += c * cur[o + one]
+                pa += one
+            e = hi[r + 1]
+            while pb < e:
+                o = cols[pb]
+                c = w[pb]
+                b0 += c * cur[o]
+                b1 += c * cur[o + one]
+                pb += one
+            e = hi[r + 2]
+            while pc < e:
+                o = cols[pc]
+                c = w[pc]
+                c0 += c * cur[o]
+                c1 += c * cur[o + one]
+                pc += one
+            e = hi[r + 3]
+            while pd < e:
+                o = cols[pd]
+                c = w[pd]
+                d0 += c * cur[o]
+                d1 += c * cur[o + one]
+                pd += one
+            q = order[r]
+            sa[q] = a0
+            sb[q] = a1
+            q = order[r + 1]
+            sa[q] = b0
+            sb[q] = b1
+            q = order[r + 2]
+            sa[q] = c0
+            sb[q] = c1
+            q = order[r + 3]
+            sa[q] = d0
+            sb[q] = d1
+        for r in range(ngroup, nf):
+            a0 = 0.0
+            a1 = 0.0
+            p = lo[r]
+            e = hi[r]
+            while p < e:
+                o = cols[p]
+                c = w[p]
+                a0 += c * cur[o]
+                a1 += c * cur[o + one]
+                p += one
+            q = order[r]
+            sa[q] = a0
+            sb[q] = a1
+        # Cap, step and accumulate the deviations, in follower order.
+        sq0 = 0.0
+        sq1 = 0.0
+        for r in range(nf):
+            u0, u1, s2 = _cap2(sa[r], sb[r], cap_mode, vmax, vmax2)
+            if s2 > max_speed2:
+                max_speed2 = s2
+            i = fo[r]
+            y0 = cur[i] + dt * u0
+            y1 = cur[i + one] + dt * u1
+            nxt[i] = y0
+            nxt[i + one] = y1
+            e0 = y0 - tgt[2 * r]
+            e1 = y1 - tgt[2 * r + 1]
+            sq0 += e0 * e0
+            sq1 += e1 * e1
+        tmp = cur
+        cur = nxt
+        nxt = tmp
+        odd = not odd
+        steps += 1
+        if use_norm:
+            met = np.sqrt(sq0 + sq1) <= error
+        else:
+            # As _criterion: not above the threshold on either axis.
+            met = not (np.sqrt(sq0) > error) and not (np.sqrt(sq1) > error)
+        if met and stop_on_criterion:
+            break
+    return steps, met, max_speed2, odd
+
+@numba.njit(cache=True, nogil=True)
 def linear_loop(indptr, indices, data, x, buf, followers, target, dt, error, use_norm,
                 n_steps, cap_mode, vmax, stop_on_criterion):
     """Explicit Euler steps ``x_i <- x_i + dt * cap(-(L x)_i)`` for the followers.
@@ -64,75 +269,47 @@ def linear_loop(indptr, indices, data, x, buf, followers, target, dt, error, use
     max_speed2 = 0.0
     steps = 0
     u = np.empty(d)
+    if d == 2:
+        rp, cols, w, fo = _follower_rows(indptr, indices, data, followers, 2)
+        tgt = target.reshape(target.size)
+        steps, met, max_speed2, odd = _planar_linear_steps(
+            rp, cols, w, fo, x.reshape(x.size), buf.reshape(buf.size), tgt, dt, error,
+            use_norm, n_steps, cap_mode, vmax, stop_on_criterion)
+        return steps, met, np.sqrt(max_speed2), buf if odd else x
     while steps < n_steps:
         for k in range(d):
             sq[k] = 0.0
-        if d == 2:
-            # The paper's planar case, with the two axes in registers.
-            for r in range(nf):
-                i = followers[r]
-                a0 = 0.0
-                a1 = 0.0
-                for p in range(indptr[i], indptr[i + 1]):
-                    j = indices[p]
-                    w = data[p]
-                    a0 += w * cur[j, 0]
-                    a1 += w * cur[j, 1]
-                u0 = -a0
-                u1 = -a1
-                s2 = u0 * u0 + u1 * u1
-                if cap_mode == CAP_NORM:
-                    if s2 > vmax2:
-                        f = vmax / np.sqrt(s2)
-                        u0 = u0 * f
-                        u1 = u1 * f
-                        s2 = u0 * u0 + u1 * u1
-                elif cap_mode == CAP_PER_AXIS:
-                    u0 = min(max(u0, -vmax), vmax)
-                    u1 = min(max(u1, -vmax), vmax)
-                    s2 = u0 * u0 + u1 * u1
-                if s2 > max_speed2:
-                    max_speed2 = s2
-                y0 = cur[i, 0] + dt * u0
-                y1 = cur[i, 1] + dt * u1
-                nxt[i, 0] = y0
-                nxt[i, 1] = y1
-                e0 = y0 - target[r, 0]
-                e1 = y1 - target[r, 1]
-                sq[0] += e0 * e0
-                sq[1] += e1 * e1
-        else:
-            for r in range(nf):
-                i = followers[r]
+        for r in range(nf):
+            i = followers[r]
+            for k in range(d):
+                u[k] = 0.0
+            for p in range(indptr[i], indptr[i + 1]):
+                j = indices[p]
+                w = data[p]
                 for k in range(d):
-                    u[k] = 0.0
-                for p in range(indptr[i], indptr[i + 1]):
-                    j = indices[p]
-                    w = data[p]
-                    for k in range(d):
-                        u[k] += w * cur[j, k]
+                    u[k] += w * cur[j, k]
+            s2 = 0.0
+            for k in range(d):
+                u[k] = -u[k]
+                s2 += u[k] * u[k]
+            if cap_mode == CAP_NORM and s2 > vmax2:
+                f = vmax / np.sqrt(s2)
                 s2 = 0.0
                 for k in range(d):
-                    u[k] = -u[k]
+                    u[k] = u[k] * f
                     s2 += u[k] * u[k]
-                if cap_mode == CAP_NORM and s2 > vmax2:
-                    f = vmax / np.sqrt(s2)
-                    s2 = 0.0
-                    for k in range(d):
-                        u[k] = u[k] * f
-                        s2 += u[k] * u[k]
-                elif cap_mode == CAP_PER_AXIS:
-                    s2 = 0.0
-                    for k in range(d):
-                        u[k] = min(max(u[k], -vmax), vmax)
-                        s2 += u[k] * u[k]
-                if s2 > max_speed2:
-                    max_speed2 = s2
+            elif cap_mode == CAP_PER_AXIS:
+                s2 = 0.0
                 for k in range(d):
-                    y = cur[i, k] + dt * u[k]
-                    nxt[i, k] = y
-                    e = y - target[r, k]
-                    sq[k] += e * e
+                    u[k] = min(max(u[k], -vmax), vmax)
+                    s2 += u[k] * u[k]
+            if s2 > max_speed2:
+                max_speed2 = s2
+            for k in range(d):
+                y = cur[i, k] + dt * u[k]
+                nxt[i, k] = y
+                e = y - target[r, k]
+                sq[k] += e * e
         tmp = cur
         cur = nxt
         nxt = tmp
