@@ -87,30 +87,16 @@ def _cap2(a0, a1, cap_mode, vmax, vmax2):
 
 
 @numba.njit(cache=True, nogil=True)
-def _planar_linear_steps(rp, cols, w, fo, x, buf, tgt, dt, error, use_norm, n_steps, cap_mode,
-                         vmax, stop_on_criterion):
-    """The planar (d == 2) step loop of :func:`linear_loop` on flat states ``x, buf`` (views of
-    the (n, 2) C-order states, ``buf`` already a copy of ``x``): the same floating-point
-    operations in the same order as the generic loop, four follower rows at a time so that the
-    CPU overlaps their (sequential, order-preserving) row sums. (Written out by hand: helper
-    functions taking arrays cost reference counting inside the loop.)
+def _sum_plan(rp):
+    """How :func:`_planar_sums` visits the rows: ``(order, lo, hi, common)``.
 
-    Returns ``(steps, met, max_speed2, odd)``; ``odd`` means the last state is in ``buf``."""
-    nf = fo.size
-    one = np.uint64(1)
-    vmax2 = vmax * vmax
-    max_speed2 = 0.0
-    steps = 0
-    met = False
-    cur = x
-    nxt = buf
-    odd = False
+    The sums may be computed in any order of the rows (each row's own terms stay in order, and
+    the stepping runs in follower order): rows of similar lengths are grouped by four, so that
+    the groups' common part is long and the tails short. Per slot: its row, the row's range
+    and the length of its group's common part."""
+    nf = rp.size - 1
     G = 4
     ngroup = nf - nf % G
-    # The sums may be computed in any order of the rows (each row's own terms stay in order,
-    # and the stepping below runs in follower order): group rows of similar lengths, so the
-    # four-row common part is long and the tails short. Per group slot: the row, its range,
-    # and the group's common length.
     order = np.argsort(rp[1:] - rp[:-1], kind="mergesort")
     lo = np.empty(nf, np.uint64)
     hi = np.empty(nf, np.uint64)
@@ -124,92 +110,124 @@ def _planar_linear_steps(rp, cols, w, fo, x, buf, tgt, dt, error, use_norm, n_st
             m = min(m, hi[t] - lo[t])
         for t in range(q, q + G):
             common[t] = m
+    return order, lo, hi, common
+
+
+@numba.njit(cache=True, nogil=True)
+def _planar_sums(order, lo, hi, common, cols, w, cur, sa, sb):
+    """``(sa, sb)[r] = (L cur)_r`` for every follower row ``r``, each row summed in its
+    column order, four rows at a time (eight independent chains the CPU overlaps)."""
+    one = np.uint64(1)
+    nf = order.size
+    G = 4
+    ngroup = nf - nf % G
+    for r in range(0, ngroup, G):
+        pa = lo[r]
+        pb = lo[r + 1]
+        pc = lo[r + 2]
+        pd = lo[r + 3]
+        a0 = a1 = b0 = b1 = c0 = c1 = d0 = d1 = 0.0
+        ea = pa + common[r]
+        while pa < ea:
+            oa = cols[pa]
+            ob = cols[pb]
+            oc = cols[pc]
+            od = cols[pd]
+            wa = w[pa]
+            wb = w[pb]
+            wc = w[pc]
+            wd = w[pd]
+            a0 += wa * cur[oa]
+            a1 += wa * cur[oa + one]
+            b0 += wb * cur[ob]
+            b1 += wb * cur[ob + one]
+            c0 += wc * cur[oc]
+            c1 += wc * cur[oc + one]
+            d0 += wd * cur[od]
+            d1 += wd * cur[od + one]
+            pa += one
+            pb += one
+            pc += one
+            pd += one
+        # The rows' tails, each in order (independent chains the CPU overlaps).
+        e = hi[r]
+        while pa < e:
+            o = cols[pa]
+            c = w[pa]
+            a0 += c * cur[o]
+            a1 += c * cur[o + one]
+            pa += one
+        e = hi[r + 1]
+        while pb < e:
+            o = cols[pb]
+            c = w[pb]
+            b0 += c * cur[o]
+            b1 += c * cur[o + one]
+            pb += one
+        e = hi[r + 2]
+        while pc < e:
+            o = cols[pc]
+            c = w[pc]
+            c0 += c * cur[o]
+            c1 += c * cur[o + one]
+            pc += one
+        e = hi[r + 3]
+        while pd < e:
+            o = cols[pd]
+            c = w[pd]
+            d0 += c * cur[o]
+            d1 += c * cur[o + one]
+            pd += one
+        q = order[r]
+        sa[q] = a0
+        sb[q] = a1
+        q = order[r + 1]
+        sa[q] = b0
+        sb[q] = b1
+        q = order[r + 2]
+        sa[q] = c0
+        sb[q] = c1
+        q = order[r + 3]
+        sa[q] = d0
+        sb[q] = d1
+    for r in range(ngroup, nf):
+        a0 = 0.0
+        a1 = 0.0
+        p = lo[r]
+        e = hi[r]
+        while p < e:
+            o = cols[p]
+            c = w[p]
+            a0 += c * cur[o]
+            a1 += c * cur[o + one]
+            p += one
+        q = order[r]
+        sa[q] = a0
+        sb[q] = a1
+
+
+@numba.njit(cache=True, nogil=True)
+def _planar_linear_steps(rp, cols, w, fo, x, buf, tgt, dt, error, use_norm, n_steps, cap_mode,
+                         vmax, stop_on_criterion):
+    """The planar (d == 2) step loop of :func:`linear_loop` on flat states ``x, buf`` (views of
+    the (n, 2) C-order states, ``buf`` already a copy of ``x``): the same floating-point
+    operations in the same order as the generic loop, the row sums by :func:`_planar_sums`.
+
+    Returns ``(steps, met, max_speed2, odd)``; ``odd`` means the last state is in ``buf``."""
+    nf = fo.size
+    one = np.uint64(1)
+    vmax2 = vmax * vmax
+    max_speed2 = 0.0
+    steps = 0
+    met = False
+    cur = x
+    nxt = buf
+    odd = False
+    order, lo, hi, common = _sum_plan(rp)
     sa = np.empty(nf)
     sb = np.empty(nf)
     while steps < n_steps:
-        for r in range(0, ngroup, G):
-            pa = lo[r]
-            pb = lo[r + 1]
-            pc = lo[r + 2]
-            pd = lo[r + 3]
-            a0 = a1 = b0 = b1 = c0 = c1 = d0 = d1 = 0.0
-            ea = pa + common[r]
-            while pa < ea:
-                oa = cols[pa]
-                ob = cols[pb]
-                oc = cols[pc]
-                od = cols[pd]
-                wa = w[pa]
-                wb = w[pb]
-                wc = w[pc]
-                wd = w[pd]
-                a0 += wa * cur[oa]
-                a1 += wa * cur[oa + one]
-                b0 += wb * cur[ob]
-                b1 += wb * cur[ob + one]
-                c0 += wc * cur[oc]
-                c1 += wc * cur[oc + one]
-                d0 += wd * cur[od]
-                d1 += wd * cur[od + one]
-                pa += one
-                pb += one
-                pc += one
-                pd += one
-            # The rows' tails, each in order (independent chains the CPU overlaps).
-            e = hi[r]
-            while pa < e:
-                o = cols[pa]
-                c = w[pa]
-                a0 += c * cur[o]
-                a1 += c * cur[o + one]
-                pa += one
-            e = hi[r + 1]
-            while pb < e:
-                o = cols[pb]
-                c = w[pb]
-                b0 += c * cur[o]
-                b1 += c * cur[o + one]
-                pb += one
-            e = hi[r + 2]
-            while pc < e:
-                o = cols[pc]
-                c = w[pc]
-                c0 += c * cur[o]
-                c1 += c * cur[o + one]
-                pc += one
-            e = hi[r + 3]
-            while pd < e:
-                o = cols[pd]
-                c = w[pd]
-                d0 += c * cur[o]
-                d1 += c * cur[o + one]
-                pd += one
-            q = order[r]
-            sa[q] = a0
-            sb[q] = a1
-            q = order[r + 1]
-            sa[q] = b0
-            sb[q] = b1
-            q = order[r + 2]
-            sa[q] = c0
-            sb[q] = c1
-            q = order[r + 3]
-            sa[q] = d0
-            sb[q] = d1
-        for r in range(ngroup, nf):
-            a0 = 0.0
-            a1 = 0.0
-            p = lo[r]
-            e = hi[r]
-            while p < e:
-                o = cols[p]
-                c = w[p]
-                a0 += c * cur[o]
-                a1 += c * cur[o + one]
-                p += one
-            q = order[r]
-            sa[q] = a0
-            sb[q] = a1
+        _planar_sums(order, lo, hi, common, cols, w, cur, sa, sb)
         # Cap, step and accumulate the deviations, in follower order.
         sq0 = 0.0
         sq1 = 0.0
@@ -239,6 +257,7 @@ def _planar_linear_steps(rp, cols, w, fo, x, buf, tgt, dt, error, use_norm, n_st
         if met and stop_on_criterion:
             break
     return steps, met, max_speed2, odd
+
 
 @numba.njit(cache=True, nogil=True)
 def linear_loop(indptr, indices, data, x, buf, followers, target, dt, error, use_norm,
@@ -347,28 +366,58 @@ def unicycle_loop(indptr, indices, data, p, buf, theta, wheels, followers, targe
     if met:
         return 0, True, 0.0, 0.0, p
     buf[:, :] = p
-    cur = p
-    nxt = buf
+    rp, cols, w, fo = _follower_rows(indptr, indices, data, followers, 2)
+    steps, met, max_v2, max_w, odd = _unicycle_steps(
+        rp, cols, w, fo, followers, p.reshape(p.size), buf.reshape(buf.size), theta, wheels,
+        target.reshape(target.size), dt, error, use_norm, n_steps, offset, radius, axle,
+        wheel_max, accel_max)
+    return steps, met, np.sqrt(max_v2) / dt, max_w, buf if odd else p
+
+
+@numba.njit(cache=True, nogil=True)
+def _unicycle_steps(rp, cols, w, fo, followers, p, buf, theta, wheels, tgt, dt, error,
+                    use_norm, n_steps, offset, radius, axle, wheel_max, accel_max):
+    """The step loop of :func:`unicycle_loop` on flat states (``buf`` already a copy of
+    ``p``), the row sums by :func:`_planar_sums`. The same floating-point operations as the
+    loop written per follower, except two that give identical values: every heading's cosine
+    and sine are computed once, when the heading is set, and carried to the next step (they
+    are the same calls on the same value); and the largest point speed is tracked as the
+    largest squared displacement, its square root divided by dt only at the end (both
+    correctly rounded operations are monotone, so the maximum is the same number).
+
+    Returns ``(steps, met, max_displacement2, max_wheel_speed, odd)``."""
+    nf = fo.size
+    one = np.uint64(1)
     half = 0.5 * axle
     dw = accel_max * dt
-    max_v = 0.0
+    max_v2 = 0.0
     max_w = 0.0
     steps = 0
+    met = False
+    cur = p
+    nxt = buf
+    odd = False
+    order, lo, hi, common = _sum_plan(rp)
+    sa = np.empty(nf)
+    sb = np.empty(nf)
+    cth = np.empty(nf)
+    sth = np.empty(nf)
+    for r in range(nf):
+        th = theta[followers[r]]
+        cth[r] = np.cos(th)
+        sth[r] = np.sin(th)
     while steps < n_steps:
-        sq[0] = 0.0
-        sq[1] = 0.0
+        _planar_sums(order, lo, hi, common, cols, w, cur, sa, sb)
+        sq0 = 0.0
+        sq1 = 0.0
         for r in range(nf):
+            a0 = sa[r]
+            a1 = sb[r]
             i = followers[r]
-            a0 = 0.0
-            a1 = 0.0
-            for q in range(indptr[i], indptr[i + 1]):
-                j = indices[q]
-                w = data[q]
-                a0 += w * cur[j, 0]
-                a1 += w * cur[j, 1]
+            o = fo[r]
             th = theta[i]
-            c = np.cos(th)
-            s = np.sin(th)
+            c = cth[r]
+            s = sth[r]
             v = -(c * a0 + s * a1)
             om = (s * a0 - c * a1) / offset
             wl = (v - om * half) / radius
@@ -391,8 +440,10 @@ def unicycle_loop(indptr, indices, data, p, buf, theta, wheels, followers, targe
             v = radius * 0.5 * (wr + wl)
             om = radius * (wr - wl) / axle
             # Axle centre from the controlled point, then the exact arc for constant (v, w).
-            cx = cur[i, 0] - offset * c
-            cy = cur[i, 1] - offset * s
+            x0 = cur[o]
+            x1 = cur[o + one]
+            cx = x0 - offset * c
+            cy = x1 - offset * s
             dth = om * dt
             th2 = th + dth
             c2 = np.cos(th2)
@@ -406,22 +457,28 @@ def unicycle_loop(indptr, indices, data, p, buf, theta, wheels, followers, targe
                 cx += v * dt * np.cos(th + 0.5 * dth)
                 cy += v * dt * np.sin(th + 0.5 * dth)
             theta[i] = th2
+            cth[r] = c2
+            sth[r] = s2
             y0 = cx + offset * c2
             y1 = cy + offset * s2
-            sp = np.sqrt((y0 - cur[i, 0]) ** 2 + (y1 - cur[i, 1]) ** 2) / dt
-            if sp > max_v:
-                max_v = sp
-            nxt[i, 0] = y0
-            nxt[i, 1] = y1
-            e0 = y0 - target[r, 0]
-            e1 = y1 - target[r, 1]
-            sq[0] += e0 * e0
-            sq[1] += e1 * e1
+            d2 = (y0 - x0) ** 2 + (y1 - x1) ** 2
+            if d2 > max_v2:
+                max_v2 = d2
+            nxt[o] = y0
+            nxt[o + one] = y1
+            e0 = y0 - tgt[2 * r]
+            e1 = y1 - tgt[2 * r + 1]
+            sq0 += e0 * e0
+            sq1 += e1 * e1
         tmp = cur
         cur = nxt
         nxt = tmp
+        odd = not odd
         steps += 1
-        met = _criterion(sq, error, use_norm)
+        if use_norm:
+            met = np.sqrt(sq0 + sq1) <= error
+        else:
+            met = not (np.sqrt(sq0) > error) and not (np.sqrt(sq1) > error)
         if met:
             break
-    return steps, met, max_v, max_w, cur
+    return steps, met, max_v2, max_w, odd
