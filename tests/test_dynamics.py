@@ -306,6 +306,58 @@ def test_epuck2_reproducible():
     assert not np.array_equal(a.final_state, c.final_state)
 
 
+@pytest.mark.parametrize("model", ["saturated", "epuck2"])
+@pytest.mark.parametrize("every,max_steps", [(1, 400), (7, 10**6), (50, 333)])
+def test_recording_kernel_equals_one_call_per_chunk(monkeypatch, model, every, max_steps):
+    # The recording kernels run the chunks themselves; the reference is one call per chunk of
+    # the plain kernels, as before. Tiny blocks make the driver resume across calls.
+    from leaderlab import _dynamics_kernels as K
+    from leaderlab import _simulate as S
+
+    monkeypatch.setattr(S, "RECORD_BLOCK_BYTES", 3 * 30 * 2 * 8)
+    net = small_network(30, 3)
+    leaders = [2, 17]
+    kw = dict(v_max=0.5) if model == "saturated" else dict(seed=4, wheel_accel=100.0)
+    r = simulate(net, leaders, model=model, record_every=every, max_steps=max_steps, **kw)
+    full = simulate(net, leaders, model=model, max_steps=max_steps, **kw)
+    assert r.steps == full.steps and r.converged == full.converged
+    np.testing.assert_array_equal(r.final_state, full.final_state)
+    assert r.max_speed == full.max_speed
+    # One call per chunk.
+    fol = np.setdiff1d(np.arange(30), leaders)
+    ind = grounded_rows_matrix(net, leaders)
+    x = np.array(net.positions, dtype=float)
+    target = np.ascontiguousarray(ll.limit_state(net, leaders, x))
+    bufs = [x, np.empty_like(x)]
+    theta = np.random.default_rng(4).uniform(0.0, 2 * np.pi, 30)
+    wheels = np.zeros((fol.size, 2))
+    states, steps_at, total = [x.copy()], [0], 0
+    while True:
+        n = min(every, max_steps - total)
+        if model == "saturated":
+            s, met, _, out = K.linear_loop(ind.indptr.astype(np.int64), ind.indices.astype(np.int64),
+                                           ind.data, bufs[0], bufs[1], fol, target, 1e-3, 5e-10,
+                                           False, n, K.CAP_NORM, 0.5, True)
+        else:
+            s, met, _, _, out = K.unicycle_loop(ind.indptr.astype(np.int64),
+                                                ind.indices.astype(np.int64), ind.data, bufs[0],
+                                                bufs[1], theta, wheels, fol, target, 1e-3, 5e-10,
+                                                False, n, 0.026, 0.0205, 0.052, 7.536, 100.0)
+        if out is not bufs[0]:
+            bufs.reverse()
+        total += s
+        if s:
+            states.append(bufs[0].copy())
+            steps_at.append(total)
+        if met or total >= max_steps or s == 0:
+            break
+    np.testing.assert_array_equal(r.trajectory_steps, steps_at)
+    np.testing.assert_array_equal(r.trajectory, np.stack(states))
+    if model == "epuck2":
+        np.testing.assert_array_equal(r.info["final_headings"], theta)
+        np.testing.assert_array_equal(r.info["trajectory_wheel_speeds"][-1], wheels)
+
+
 # -- reporting, not raising -------------------------------------------------------------------
 @pytest.mark.parametrize("model", ll._simulate.MODELS if hasattr(ll, "_simulate") else
                          ("continuous", "euler", "saturated", "epuck2"))

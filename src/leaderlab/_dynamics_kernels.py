@@ -20,7 +20,8 @@ preallocating it for ``max_steps``).
 import numba
 import numpy as np
 
-__all__ = ["linear_loop", "unicycle_loop", "CAP_NONE", "CAP_NORM", "CAP_PER_AXIS"]
+__all__ = ["linear_loop", "unicycle_loop", "linear_record", "unicycle_record", "CAP_NONE",
+           "CAP_NORM", "CAP_PER_AXIS"]
 
 CAP_NONE = 0
 CAP_NORM = 1
@@ -111,6 +112,16 @@ def _sum_plan(rp):
         for t in range(q, q + G):
             common[t] = m
     return order, lo, hi, common
+
+
+@numba.njit(cache=True, nogil=True)
+def _planar_workspace(indptr, indices, data, followers):
+    """What the planar loops need, built once per run (or per block of recorded chunks):
+    ``(fo, cols, w, order, lo, hi, common, sa, sb)``."""
+    rp, cols, w, fo = _follower_rows(indptr, indices, data, followers, 2)
+    order, lo, hi, common = _sum_plan(rp)
+    nf = followers.size
+    return fo, cols, w, order, lo, hi, common, np.empty(nf), np.empty(nf)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -207,13 +218,14 @@ def _planar_sums(order, lo, hi, common, cols, w, cur, sa, sb):
 
 
 @numba.njit(cache=True, nogil=True)
-def _planar_linear_steps(rp, cols, w, fo, x, buf, tgt, dt, error, use_norm, n_steps, cap_mode,
-                         vmax, stop_on_criterion):
+def _planar_linear_steps(ws, x, buf, tgt, dt, error, use_norm, n_steps, cap_mode, vmax,
+                         stop_on_criterion):
     """The planar (d == 2) step loop of :func:`linear_loop` on flat states ``x, buf`` (views of
     the (n, 2) C-order states, ``buf`` already a copy of ``x``): the same floating-point
     operations in the same order as the generic loop, the row sums by :func:`_planar_sums`.
 
     Returns ``(steps, met, max_speed2, odd)``; ``odd`` means the last state is in ``buf``."""
+    fo, cols, w, order, lo, hi, common, sa, sb = ws
     nf = fo.size
     one = np.uint64(1)
     vmax2 = vmax * vmax
@@ -223,9 +235,6 @@ def _planar_linear_steps(rp, cols, w, fo, x, buf, tgt, dt, error, use_norm, n_st
     cur = x
     nxt = buf
     odd = False
-    order, lo, hi, common = _sum_plan(rp)
-    sa = np.empty(nf)
-    sb = np.empty(nf)
     while steps < n_steps:
         _planar_sums(order, lo, hi, common, cols, w, cur, sa, sb)
         # Cap, step and accumulate the deviations, in follower order.
@@ -289,10 +298,9 @@ def linear_loop(indptr, indices, data, x, buf, followers, target, dt, error, use
     steps = 0
     u = np.empty(d)
     if d == 2:
-        rp, cols, w, fo = _follower_rows(indptr, indices, data, followers, 2)
-        tgt = target.reshape(target.size)
+        ws = _planar_workspace(indptr, indices, data, followers)
         steps, met, max_speed2, odd = _planar_linear_steps(
-            rp, cols, w, fo, x.reshape(x.size), buf.reshape(buf.size), tgt, dt, error,
+            ws, x.reshape(x.size), buf.reshape(buf.size), target.reshape(target.size), dt, error,
             use_norm, n_steps, cap_mode, vmax, stop_on_criterion)
         return steps, met, np.sqrt(max_speed2), buf if odd else x
     while steps < n_steps:
@@ -366,17 +374,30 @@ def unicycle_loop(indptr, indices, data, p, buf, theta, wheels, followers, targe
     if met:
         return 0, True, 0.0, 0.0, p
     buf[:, :] = p
-    rp, cols, w, fo = _follower_rows(indptr, indices, data, followers, 2)
+    ws = _planar_workspace(indptr, indices, data, followers)
+    cth, sth = _headings_cos_sin(theta, followers)
     steps, met, max_v2, max_w, odd = _unicycle_steps(
-        rp, cols, w, fo, followers, p.reshape(p.size), buf.reshape(buf.size), theta, wheels,
+        ws, followers, p.reshape(p.size), buf.reshape(buf.size), theta, cth, sth, wheels,
         target.reshape(target.size), dt, error, use_norm, n_steps, offset, radius, axle,
         wheel_max, accel_max)
     return steps, met, np.sqrt(max_v2) / dt, max_w, buf if odd else p
 
 
 @numba.njit(cache=True, nogil=True)
-def _unicycle_steps(rp, cols, w, fo, followers, p, buf, theta, wheels, tgt, dt, error,
-                    use_norm, n_steps, offset, radius, axle, wheel_max, accel_max):
+def _headings_cos_sin(theta, followers):
+    nf = followers.size
+    cth = np.empty(nf)
+    sth = np.empty(nf)
+    for r in range(nf):
+        th = theta[followers[r]]
+        cth[r] = np.cos(th)
+        sth[r] = np.sin(th)
+    return cth, sth
+
+
+@numba.njit(cache=True, nogil=True)
+def _unicycle_steps(ws, followers, p, buf, theta, cth, sth, wheels, tgt, dt, error, use_norm,
+                    n_steps, offset, radius, axle, wheel_max, accel_max):
     """The step loop of :func:`unicycle_loop` on flat states (``buf`` already a copy of
     ``p``), the row sums by :func:`_planar_sums`. The same floating-point operations as the
     loop written per follower, except two that give identical values: every heading's cosine
@@ -385,7 +406,9 @@ def _unicycle_steps(rp, cols, w, fo, followers, p, buf, theta, wheels, tgt, dt, 
     largest squared displacement, its square root divided by dt only at the end (both
     correctly rounded operations are monotone, so the maximum is the same number).
 
+    ``cth, sth`` hold the cosines and sines of the followers' headings and are kept current.
     Returns ``(steps, met, max_displacement2, max_wheel_speed, odd)``."""
+    fo, cols, w, order, lo, hi, common, sa, sb = ws
     nf = fo.size
     one = np.uint64(1)
     half = 0.5 * axle
@@ -397,15 +420,6 @@ def _unicycle_steps(rp, cols, w, fo, followers, p, buf, theta, wheels, tgt, dt, 
     cur = p
     nxt = buf
     odd = False
-    order, lo, hi, common = _sum_plan(rp)
-    sa = np.empty(nf)
-    sb = np.empty(nf)
-    cth = np.empty(nf)
-    sth = np.empty(nf)
-    for r in range(nf):
-        th = theta[followers[r]]
-        cth[r] = np.cos(th)
-        sth[r] = np.sin(th)
     while steps < n_steps:
         _planar_sums(order, lo, hi, common, cols, w, cur, sa, sb)
         sq0 = 0.0
@@ -482,3 +496,112 @@ def _unicycle_steps(rp, cols, w, fo, followers, p, buf, theta, wheels, tgt, dt, 
         if met:
             break
     return steps, met, max_v2, max_w, odd
+
+
+@numba.njit(cache=True, nogil=True)
+def linear_record(indptr, indices, data, x, buf, followers, target, dt, error, use_norm, every,
+                  budget, cap_mode, vmax, rec, rec_steps):
+    """:func:`linear_loop` in chunks of ``every`` steps (at most ``budget`` steps in all),
+    recording the state after each chunk into ``rec[k]`` and its step number (from 0 at
+    ``x``) into ``rec_steps[k]``, until the criterion holds, the budget is spent or ``rec`` is
+    full: the chunks a caller would make one call each, without the round trips.
+
+    Returns ``(steps_done, met, max_speed, x_final, n_recorded)``; the results are exactly
+    those of one :func:`linear_loop` call per chunk (a chunk's check of its initial state
+    repeats the previous chunk's final check, so it is done once)."""
+    total = 0
+    nrec = 0
+    max_speed = 0.0
+    met = False
+    if x.shape[1] != 2:
+        # The generic loop, one chunk per call.
+        cur = x
+        nxt = buf
+        while nrec < rec.shape[0]:
+            steps, met, sp, out = linear_loop(indptr, indices, data, cur, nxt, followers, target,
+                                              dt, error, use_norm, min(every, budget - total),
+                                              cap_mode, vmax, True)
+            total += steps
+            max_speed = max(max_speed, sp)
+            if steps % 2 == 1:
+                # The loop swaps its buffers every step.
+                tmp = cur
+                cur = nxt
+                nxt = tmp
+            if steps == 0:
+                break
+            rec[nrec] = cur
+            rec_steps[nrec] = total
+            nrec += 1
+            if met or total >= budget:
+                break
+        return total, met, max_speed, cur, nrec
+    steps, met, sp, out = linear_loop(indptr, indices, data, x, buf, followers, target, dt,
+                                      error, use_norm, 0, cap_mode, vmax, True)
+    if met:
+        return 0, True, 0.0, x, 0
+    # linear_loop left buf a copy of x (the leaders' rows).
+    ws = _planar_workspace(indptr, indices, data, followers)
+    tgt = target.reshape(target.size)
+    cur = x
+    nxt = buf
+    max_speed2 = 0.0
+    while nrec < rec.shape[0] and total < budget:
+        steps, met, s2, odd = _planar_linear_steps(
+            ws, cur.reshape(cur.size), nxt.reshape(nxt.size), tgt, dt, error, use_norm,
+            min(every, budget - total), cap_mode, vmax, True)
+        total += steps
+        max_speed2 = max(max_speed2, s2)
+        if odd:
+            tmp = cur
+            cur = nxt
+            nxt = tmp
+        rec[nrec] = cur
+        rec_steps[nrec] = total
+        nrec += 1
+        if met:
+            break
+    return total, met, np.sqrt(max_speed2), cur, nrec
+
+
+@numba.njit(cache=True, nogil=True)
+def unicycle_record(indptr, indices, data, p, buf, theta, wheels, followers, target, dt, error,
+                    use_norm, every, budget, offset, radius, axle, wheel_max, accel_max, rec_p,
+                    rec_theta, rec_wheels, rec_steps):
+    """:func:`unicycle_loop` in chunks of ``every`` steps, recording points, headings and
+    wheel speeds after each chunk, as :func:`linear_record` does. Returns ``(steps_done, met,
+    max_point_speed, max_wheel_speed, p_final, n_recorded)``."""
+    total = 0
+    nrec = 0
+    steps, met, v_, w_, out = unicycle_loop(indptr, indices, data, p, buf, theta, wheels,
+                                            followers, target, dt, error, use_norm, 0, offset,
+                                            radius, axle, wheel_max, accel_max)
+    if met:
+        return 0, True, 0.0, 0.0, p, 0
+    ws = _planar_workspace(indptr, indices, data, followers)
+    cth, sth = _headings_cos_sin(theta, followers)
+    tgt = target.reshape(target.size)
+    cur = p
+    nxt = buf
+    max_v2 = 0.0
+    max_w = 0.0
+    while nrec < rec_p.shape[0] and total < budget:
+        steps, met, v2, mw, odd = _unicycle_steps(
+            ws, followers, cur.reshape(cur.size), nxt.reshape(nxt.size), theta, cth, sth,
+            wheels, tgt, dt, error, use_norm, min(every, budget - total), offset, radius, axle,
+            wheel_max, accel_max)
+        total += steps
+        max_v2 = max(max_v2, v2)
+        max_w = max(max_w, mw)
+        if odd:
+            tmp = cur
+            cur = nxt
+            nxt = tmp
+        rec_p[nrec] = cur
+        rec_theta[nrec] = theta
+        rec_wheels[nrec] = wheels
+        rec_steps[nrec] = total
+        nrec += 1
+        if met:
+            break
+    return total, met, np.sqrt(max_v2) / dt, max_w, cur, nrec

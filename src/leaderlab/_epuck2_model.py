@@ -34,9 +34,9 @@ move the point out again afterwards, so this is the first entry into the error b
 
 import numpy as np
 
-from ._dynamics_kernels import unicycle_loop
+from ._dynamics_kernels import unicycle_loop, unicycle_record
 from ._errors import LeaderlabError
-from ._simulate import not_converged_reason
+from ._simulate import not_converged_reason, run_recorded
 from ._validation import check_positive_float
 
 __all__ = ["run", "WHEEL_RADIUS", "AXLE", "WHEEL_MAX", "OFFSET"]
@@ -76,27 +76,31 @@ def run(problem, *, seed=None, validate_only=False, wheel_radius=WHEEL_RADIUS, a
     theta0 = theta.copy()
     wheels = np.zeros((problem.followers.size, 2))
     r = problem.record_every
-    traj, traj_th, traj_w, tsteps = [], [], [], []
-    if r is not None:
-        traj.append(p.copy()); traj_th.append(theta.copy()); traj_w.append(wheels.copy()); tsteps.append(0)
-    total, met, max_v, max_w = 0, False, 0.0, 0.0
-    state = p
-    while True:
-        budget = problem.max_steps - total
-        chunk = budget if r is None else min(r, budget)
-        other = buf if state is not buf else p
-        steps, met, v_, w_, state = unicycle_loop(
-            problem.indptr, problem.indices, problem.data, state, other, theta, wheels,
+    if r is None:
+        total, met, max_v, max_w, state = unicycle_loop(
+            problem.indptr, problem.indices, problem.data, p, buf, theta, wheels,
             problem.followers, problem.target, problem.dt, problem.error, problem.use_norm,
-            chunk, offset, wheel_radius, axle, wheel_max, wheel_accel)
-        total += steps
-        max_v, max_w = max(max_v, v_), max(max_w, w_)
-        done = met or total >= problem.max_steps or steps == 0
-        if r is not None and (not done or total != tsteps[-1]):
-            traj.append(state.copy()); traj_th.append(theta.copy()); traj_w.append(wheels.copy())
-            tsteps.append(total)
-        if done:
-            break
+            problem.max_steps, offset, wheel_radius, axle, wheel_max, wheel_accel)
+    else:
+        # The recording kernel runs the chunks of record_every steps itself.
+        cur = [p, buf]
+
+        def block(budget, bufs, rec_steps):
+            a, b = cur
+            steps, met, v_, w_, out, nrec = unicycle_record(
+                problem.indptr, problem.indices, problem.data, a, b, theta, wheels,
+                problem.followers, problem.target, problem.dt, problem.error, problem.use_norm,
+                r, budget, offset, wheel_radius, axle, wheel_max, wheel_accel, bufs[0], bufs[1],
+                bufs[2], rec_steps)
+            if out is not a:
+                cur.reverse()
+            return steps, met, nrec, (v_, w_)
+
+        total, met, (traj, traj_th, traj_w), tsteps, stats = run_recorded(
+            problem, [p, theta, wheels], block)
+        state = cur[0]
+        max_v = max(v for v, _ in stats)
+        max_w = max(w for _, w in stats)
     info = {"initial_headings": theta0, "final_headings": theta.copy(),
             "max_wheel_speed": float(max_w)}
     out = dict(
@@ -105,8 +109,8 @@ def run(problem, *, seed=None, validate_only=False, wheel_radius=WHEEL_RADIUS, a
         reason=None if met else not_converged_reason(problem), params=params, info=info,
     )
     if r is not None:
-        out["trajectory"] = np.stack(traj)
-        out["trajectory_steps"] = np.asarray(tsteps, dtype=np.int64)
-        info["trajectory_headings"] = np.stack(traj_th)
-        info["trajectory_wheel_speeds"] = np.stack(traj_w)
+        out["trajectory"] = traj
+        out["trajectory_steps"] = tsteps
+        info["trajectory_headings"] = traj_th
+        info["trajectory_wheel_speeds"] = traj_w
     return out

@@ -22,9 +22,9 @@ holding. ``info["stays_converged"]`` records whether that argument applies.
 
 import numpy as np
 
-from ._dynamics_kernels import CAP_NONE, CAP_NORM, CAP_PER_AXIS, linear_loop
+from ._dynamics_kernels import CAP_NONE, CAP_NORM, CAP_PER_AXIS, linear_loop, linear_record
 from ._errors import LeaderlabError
-from ._simulate import not_converged_reason, run_chunks
+from ._simulate import not_converged_reason, run_chunks, run_recorded
 from ._validation import check_positive_float
 
 __all__ = ["run", "V_MAX"]
@@ -56,7 +56,24 @@ def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm"):
                            problem.followers, problem.target, problem.dt, problem.error,
                            problem.use_norm, n, mode, v_max, True)
 
-    steps, met, vmax, state, traj, tsteps = run_chunks(problem, call, x)
+    if problem.record_every is None:
+        steps, met, vmax, state, traj, tsteps = run_chunks(problem, call, x)
+    else:
+        # The recording kernel runs the chunks itself (no Python round trip per chunk).
+        cur = [x, buf]
+
+        def block(budget, bufs, rec_steps):
+            a, b = cur
+            steps, met, sp, out, nrec = linear_record(
+                problem.indptr, problem.indices, problem.data, a, b, problem.followers,
+                problem.target, problem.dt, problem.error, problem.use_norm,
+                problem.record_every, budget, mode, v_max, bufs[0], rec_steps)
+            if out is not a:
+                cur.reverse()
+            return steps, met, nrec, sp
+
+        steps, met, (traj,), tsteps, speeds = run_recorded(problem, [x], block)
+        state, vmax = cur[0], max(speeds)
     lam_max_bound = float(np.max(np.abs(problem.l_ff).sum(axis=1)))  # Gershgorin
     speed_bound = lam_max_bound * np.sqrt(problem.d) * problem.error
     return dict(

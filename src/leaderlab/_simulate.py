@@ -410,5 +410,44 @@ def run_chunks(problem, kernel_call, state):
     return total, met, vmax, state, np.stack(records), np.asarray(rec_steps, dtype=np.int64)
 
 
+#: Bytes of recorded states one call of a recording kernel fills at most.
+RECORD_BLOCK_BYTES = 16 * 2**20
+
+
+def run_recorded(problem, first, block_call):
+    """Drive a recording kernel (``linear_record``, ``unicycle_record``) to ``max_steps``: it
+    runs chunks of ``record_every`` steps and records after each one, into preallocated blocks
+    of at most :data:`RECORD_BLOCK_BYTES`, so a short ``record_every`` costs no Python round
+    trip per chunk (and still nothing is preallocated for ``max_steps``). The records are those
+    of one call per chunk: the initial state, after every chunk, and the last step.
+
+    ``first`` are the arrays recorded at step 0 (copied); ``block_call(budget, bufs, steps)``
+    fills ``bufs[j][:m]`` and ``steps[:m]`` (from 0 at its start) and returns ``(steps_done,
+    met, m, stats)``. Returns ``(steps, met, [stacked records per array], record_steps,
+    [stats of every call])``.
+    """
+    r = problem.record_every
+    per = sum(a.nbytes for a in first)
+    m = int(max(1, min(problem.max_steps // r + 1, RECORD_BLOCK_BYTES // max(per, 1))))
+    bufs = [np.empty((m,) + a.shape, dtype=a.dtype) for a in first]
+    steps_buf = np.empty(m, dtype=np.int64)
+    parts = [[a.copy()[None]] for a in first]
+    step_parts = [np.zeros(1, dtype=np.int64)]
+    stats = []
+    total = 0
+    met = False
+    while True:
+        steps, met, nrec, st = block_call(problem.max_steps - total, bufs, steps_buf)
+        stats.append(st)
+        for part, b in zip(parts, bufs):
+            part.append(b[:nrec].copy())
+        step_parts.append(steps_buf[:nrec] + total)
+        total += steps
+        if met or total >= problem.max_steps or nrec < m:
+            break
+    return (total, met, [np.concatenate(part) for part in parts], np.concatenate(step_parts),
+            stats)
+
+
 def not_converged_reason(problem):
     return f"criterion not met within max_steps == {problem.max_steps} steps"
