@@ -109,6 +109,17 @@ def main(quick=False):
         fs = r.steps * (100 - k)
         rows2.append([f"epuck2, k={k}", r.steps, f"({n_base} timed, scaled)", fmt_s(t_np_full), fmt_s(t_ll),
                       f"{t_np_full / t_ll:.1f}x", f"{fs / t_ll / 1e6:.1f} M"])
+    # Recording a trajectory every step: the recording kernels run the chunks themselves.
+    rows3 = []
+    leaders = np.sort(rng.choice(100, 5, replace=False))
+    theta = np.random.default_rng(0).uniform(0, 2 * np.pi, 100)
+    for model, kw in (("saturated", {}), ("epuck2", {"headings": theta})):
+        t_none, r0 = median_time(lambda: ll.simulate(net, leaders, model=model, **kw), repeat=repeat)
+        t_rec, r1 = median_time(lambda: ll.simulate(net, leaders, model=model, record_every=1, **kw),
+                                repeat=repeat)
+        assert r1.steps == r0.steps and np.array_equal(r1.final_state, r0.final_state)
+        rows3.append([f"{model}, k=5", r0.steps, fmt_s(t_none), fmt_s(t_rec),
+                      f"{r1.trajectory.nbytes / 2**20:.0f} MB", f"{t_rec / t_none:.1f}x"])
     return "\n\n".join([
         "## Consensus dynamics",
         "The paper's network (`random_geometric_network(100, seed=1)`), error 5e-10 m, dt = 1 ms, "
@@ -123,7 +134,17 @@ def main(quick=False):
         "loop's by a step or more near the threshold.",
         table(["run", "steps", "numpy steps", "numpy loop", "leaderlab", "speed-up", "follower-steps/s"], rows2),
         "`saturated` vs its numpy loop (same cap by the velocity norm); `epuck2`'s numpy loop is "
-        "timed on its first 5000 steps and scaled to the full run. Single-threaded numba loops.",
+        "timed on its first 5000 steps and scaled to the full run. Single-threaded numba loops; "
+        "the leaderlab column is the whole `simulate` call (a full run). The planar loops sum four "
+        "follower rows at a time (rows of similar length grouped), each row in its own column order, "
+        "on compacted unsigned CSR rows, so the results are bit-for-bit those of the per-row loop; "
+        "before this (same machine, a quieter moment, kernel only): saturated 9-11 M, epuck2 4.9 M "
+        "follower-steps/s.",
+        table(["run", "steps", "no trajectory", "record_every=1", "trajectory", "ratio"], rows3),
+        "With `record_every` the recording kernels run the chunks and record into preallocated "
+        "blocks (16 MB), instead of one Python call per chunk (before, measured once on another "
+        "k=5 leader set, 32676 steps: saturated 0.80 s and epuck2 1.31 s at record_every=1 against "
+        "0.12 s and 0.31 s without a trajectory).",
     ])
 
 
