@@ -14,7 +14,8 @@ results are bit-for-bit those of the generic loop.
 
 Every loop runs at most ``n_steps`` steps from a given state and returns where it stopped, so
 the caller can run long simulations in chunks (to record a decimated trajectory without
-preallocating it for ``max_steps``).
+preallocating it for ``max_steps``); ``linear_record`` and ``unicycle_record`` run those chunks
+themselves and record into a caller's block, with the same results.
 """
 
 import numba
