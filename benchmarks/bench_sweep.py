@@ -60,7 +60,7 @@ def main(quick=False):
         warm = preset("tiny")
         _run(warm, "serial", 1, d, "warm")
 
-        reps = 1 if quick else 2
+        reps = 1 if quick else 10  # the whole paper-quick preset: worker start-up amortised as in real use
         quick_cfg = preset("paper-quick")
         cfg = load_config(dict(quick_cfg, repetitions=reps, ks=[1, 2, 3] if quick else quick_cfg["ks"]))
         n_tasks = reps * len(cfg["ks"]) * len(cfg["methods"])
