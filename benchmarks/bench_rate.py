@@ -79,7 +79,7 @@ def main(quick=False):
         "",
         "Paper density (side = 10*sqrt(n/100) m, radius 3 m, mean degree about 25), k = n/100 leaders. "
         "Baseline: `numpy.linalg.eigvalsh` of the dense L_FF (matrix built outside the clock). "
-        "`auto` is dense LAPACK (syevx, smallest eigenvalue only) up to 1000 followers, shift-invert "
+        "`auto` is dense LAPACK (syevx, smallest eigenvalue only) up to 400 followers, shift-invert "
         "Lanczos up to 5000, AMG-preconditioned LOBPCG above. Each size ran in its own process; "
         "the memory column is that process's peak (network generation included).",
         "",
