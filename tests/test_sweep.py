@@ -185,6 +185,11 @@ def test_cli_run_summary_export_and_refusals(reference, tmp_path, capsys):
     status, _, err = _main(capsys, "run", str(toml), "--db", str(db), "--executor", "serial")
     assert status == 0, err
     assert "tasks to run" in err and "about" in err  # the estimate (stderr is not a terminal: no bar)
+    # The first sampled task warms the compiled kernels up and is stored but not timed; its row
+    # is in the table compared below.
+    import re
+    timed = int(re.search(r"over (\d+) timed tasks", err).group(1))
+    assert 1 <= timed <= 8
     pd.testing.assert_frame_equal(comparable(read_results(db)), comparable(reference))
     info = read_run_info(db)
     assert info["finished"] and info["config"] == load_config(SMALL)

@@ -45,7 +45,7 @@ __all__ = ["run_sweep", "tasks_of", "run_task", "network_seed", "task_network"]
 _FLUSH_SECONDS = 2.0
 _FLUSH_ROWS = 500
 # The duration estimate times a few tasks, spread over the task list, for at most this long.
-_ESTIMATE_TASKS = 4
+_ESTIMATE_TASKS = 9
 _ESTIMATE_SECONDS = 5.0
 
 
@@ -197,19 +197,25 @@ def _estimate(cfg, missing, task_fn, accept, flush, stop, executor, workers, sch
     from ._progress import format_duration
 
     sample = _estimate_sample(missing)
-    secs = []
+    secs, ran = [], []
     t_budget = time.perf_counter()
     with _LimitedThreads():
-        for i in sample:
+        for j, i in enumerate(sample):
             if stop():
                 break
             result = task_fn(cfg, missing[i])
-            secs.append(result["seconds"])
             accept(result)
+            ran.append(i)
+            if j == 0 and len(sample) > 1:
+                # The first task pays once for compiling or loading the numba kernels and for
+                # imports (15 s against 0.2 s on a fresh install): stored, but not timed.
+                t_budget = time.perf_counter()
+                continue
+            secs.append(result["seconds"])
             if time.perf_counter() - t_budget > _ESTIMATE_SECONDS:
                 break
     flush()
-    taken = set(sample[: len(secs)])
+    taken = set(ran)
     rest = [t for i, t in enumerate(missing) if i not in taken]
     if secs:
         per_task = float(np.mean(secs))
