@@ -30,8 +30,8 @@ plain loop's; ``info["counted_by"]`` says which way it was found.
 import numpy as np
 import scipy.linalg as la
 
-from ._dynamics_kernels import CAP_NONE, linear_loop
-from ._simulate import not_converged_reason, run_chunks
+from ._dynamics_kernels import CAP_NONE
+from ._simulate import not_converged_reason
 
 __all__ = ["run", "CLOSED_FORM_MAX", "TAU_FACTOR"]
 
@@ -125,16 +125,9 @@ def _unstable(problem, rate, lam_max, params):
 
 
 def _loop(problem):
-    x = problem.x0.copy()
-    buf = np.empty_like(x)
+    from ._saturated_model import step_linear
 
-    def call(state, n):
-        other = buf if state is not buf else x
-        return linear_loop(problem.indptr, problem.indices, problem.data, state, other,
-                           problem.followers, problem.target, problem.dt, problem.error,
-                           problem.use_norm, n, CAP_NONE, np.inf, True)
-
-    steps, met, vmax, state, traj, tsteps = run_chunks(problem, call, x)
+    steps, met, vmax, state, traj, tsteps = step_linear(problem, CAP_NONE, np.inf)
     return dict(
         converged=bool(met), time=steps * problem.dt if met else float("inf"), steps=int(steps),
         final_state=state.copy(), max_speed=float(vmax),

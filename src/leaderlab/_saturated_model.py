@@ -47,33 +47,7 @@ def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm"):
 
     rate = convergence_rate(problem.net, problem.leaders)
     mode = CAP_NONE if np.isinf(v_max) else _CAPS[cap]
-    x = problem.x0.copy()
-    buf = np.empty_like(x)
-
-    def call(state, n):
-        other = buf if state is not buf else x
-        return linear_loop(problem.indptr, problem.indices, problem.data, state, other,
-                           problem.followers, problem.target, problem.dt, problem.error,
-                           problem.use_norm, n, mode, v_max, True)
-
-    if problem.record_every is None:
-        steps, met, vmax, state, traj, tsteps = run_chunks(problem, call, x)
-    else:
-        # The recording kernel runs the chunks itself (no Python round trip per chunk).
-        cur = [x, buf]
-
-        def block(budget, bufs, rec_steps):
-            a, b = cur
-            steps, met, sp, out, nrec = linear_record(
-                problem.indptr, problem.indices, problem.data, a, b, problem.followers,
-                problem.target, problem.dt, problem.error, problem.use_norm,
-                problem.record_every, budget, mode, v_max, bufs[0], rec_steps)
-            if out is not a:
-                cur.reverse()
-            return steps, met, nrec, sp
-
-        steps, met, (traj,), tsteps, speeds = run_recorded(problem, [x], block)
-        state, vmax = cur[0], max(speeds)
+    steps, met, vmax, state, traj, tsteps = step_linear(problem, mode, v_max)
     lam_max_bound = float(np.max(np.abs(problem.l_ff).sum(axis=1)))  # Gershgorin
     speed_bound = lam_max_bound * np.sqrt(problem.d) * problem.error
     return dict(
@@ -83,3 +57,36 @@ def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm"):
         trajectory=traj, trajectory_steps=tsteps, params=params,
         info={"stays_converged": bool(speed_bound < v_max and problem.dt * lam_max_bound < 2)},
     )
+
+
+def step_linear(problem, mode, v_max):
+    """Explicit Euler steps ``x <- x - dt * cap(L x)`` until the criterion holds or
+    ``max_steps``, by the compiled loop (``mode`` CAP_NONE with ``v_max = inf`` is plain Euler).
+
+    Returns ``(steps, met, max_speed, final_state, trajectory, trajectory_steps)``.
+    """
+    x = problem.x0.copy()
+    buf = np.empty_like(x)
+    if problem.record_every is None:
+        def call(state, n):
+            other = buf if state is not buf else x
+            return linear_loop(problem.indptr, problem.indices, problem.data, state, other,
+                               problem.followers, problem.target, problem.dt, problem.error,
+                               problem.use_norm, n, mode, v_max, True)
+
+        return run_chunks(problem, call, x)
+    # The recording kernel runs the chunks itself (no Python round trip per chunk).
+    cur = [x, buf]
+
+    def block(budget, bufs, rec_steps):
+        a, b = cur
+        steps, met, sp, out, nrec = linear_record(
+            problem.indptr, problem.indices, problem.data, a, b, problem.followers,
+            problem.target, problem.dt, problem.error, problem.use_norm,
+            problem.record_every, budget, mode, v_max, bufs[0], rec_steps)
+        if out is not a:
+            cur.reverse()
+        return steps, met, nrec, sp
+
+    steps, met, (traj,), tsteps, speeds = run_recorded(problem, [x], block)
+    return steps, met, max(speeds), cur[0], traj, tsteps
