@@ -89,8 +89,7 @@ def test_leaderless_component_gives_exact_zero(method):
     net = _two_components()
     assert ll.convergence_rate(net, [0], method=method) == 0.0
     assert ll.convergence_rate(net, [0, 4], method=method) > 0
-    # A follower cut off because the leaders separate it: star leaves around a leader centre do
-    # feel it, but in a path 0-1-2 with leader 1 both ends are grounded.
+    # A middle leader splits a path into two follower groups, each touching it: L_FF = I.
     assert ll.convergence_rate(ll.path_network(3), [1], method=method) == pytest.approx(1.0)
     # Geometric network with an isolated agent and the leader elsewhere.
     geo = ll.random_geometric_network(50, radius=1.0, seed=2, connected="allow")
