@@ -86,11 +86,10 @@ def main(quick=False):
     res = [ll.simulate(net, ls, model="euler") for ls in sets]
     t_all = (time.perf_counter() - t0) / n_sets
     deferred = sum(r.info["counted_by"] != "closed form" for r in res)
-    sample = sets[: 4 if quick else 8]
     t0 = time.perf_counter()
-    for ls, r in zip(sample, res):
+    for ls, r in zip(sets, res):
         assert numpy_loop(net, ls) == r.steps
-    t_np_mean = (time.perf_counter() - t0) / len(sample)
+    t_np_mean = (time.perf_counter() - t0) / n_sets
     rows.append([f"euler, k=1, mean of {n_sets} leader sets", "varies", fmt_s(t_np_mean), fmt_s(t_all),
                  f"{t_np_mean / t_all:.0f}x", f"loop for {deferred}/{n_sets}"])
     rows2 = []
@@ -126,10 +125,13 @@ def main(quick=False):
         "criterion per axis. Baseline: the paper's way, a numpy loop of Euler steps until the "
         "criterion holds, timed in the same run.",
         table(["run", "steps", "numpy loop", "leaderlab", "speed-up", "counted by"], rows),
-        "`euler` step counts are asserted identical to the numpy loop's. The closed form defers to "
-        "the compiled loop (the numpy loop's floating-point operations, compiled) when the loop's "
-        "rounding could move the count, i.e. when the threshold falls within the measured rounding "
-        "band of the modelled error (see `_euler_model`); the mean row includes those runs. "
+        "`euler` step counts are asserted identical to the numpy loop's, for every leader set. The "
+        "closed form defers to the compiled loop (the numpy loop's floating-point operations, "
+        "compiled) when the loop's own rounding could move the count: when the threshold falls "
+        "within 4x the worst rounding drift measured in 5,300 calibration runs "
+        "(`benchmarks/calibrate_euler_band.py`), or outside the regime those runs cover (see "
+        "`_euler_model`). At k = 1 the drift is a sizeable fraction of one step's decrease, so "
+        "many sets defer; the mean row includes those runs. "
         "`method='closed-form'` gives the exact-arithmetic count, which can differ from the float "
         "loop's by a step or more near the threshold.",
         table(["run", "steps", "numpy steps", "numpy loop", "leaderlab", "speed-up", "follower-steps/s"], rows2),

@@ -3,7 +3,8 @@ wall time estimated from a timed sample of its tasks.
 
 - Throughput: the ``paper-quick`` preset cut to its first repetitions (every k = 1..9, all six
   methods, both models), run from an empty database with ``serial`` (one worker) and with
-  ``processes`` and 2 workers; the two tables must be identical. Wall times include starting the
+  ``processes`` and 2 workers, alternating (the machine's speed drifts), then once with
+  ``processes`` and 1 worker; every table must be identical. Wall times include starting the
   worker processes.
 - Paper estimate: one repetition of the ``paper`` preset at a few k spread over 1..90; each
   task's compute time (selection + every model) is interpolated linearly in k for every method,
@@ -61,29 +62,50 @@ def main(quick=False):
         _run(warm, "serial", 1, d, "warm")
 
         reps = 1 if quick else 10  # the whole paper-quick preset: worker start-up amortised as in real use
+        rounds = 1 if quick else 2
         quick_cfg = preset("paper-quick")
         cfg = load_config(dict(quick_cfg, repetitions=reps, ks=[1, 2, 3] if quick else quick_cfg["ks"]))
         n_tasks = reps * len(cfg["ks"]) * len(cfg["methods"])
-        t1, df1 = _run(cfg, "serial", 1, d, "serial")
-        t2, df2 = _run(cfg, "processes", 2, d, "processes")
-        cols = [c for c in df1.columns if c not in ("selection_seconds", "simulation_seconds")]
-        identical = df1[cols].equals(df2[cols])
+        # This machine's speed drifts by tens of percent over minutes (a shared VM), so the
+        # executors alternate, serial first, and each 2-worker run is compared with the serial
+        # run just before it; the headline is the ratio of the medians.
+        serial_t, proc_t, pairs, frames = [], [], [], []
+        for r in range(rounds):
+            t1, df1 = _run(cfg, "serial", 1, d, f"serial{r}")
+            t2, df2 = _run(cfg, "processes", 2, d, f"processes{r}")
+            serial_t.append(t1)
+            proc_t.append(t2)
+            pairs.append(t1 / t2)
+            frames += [df1, df2]
+        t1w, df1w = _run(cfg, "processes", 1, d, "processes-1")
+        cols = [c for c in frames[0].columns if c not in ("selection_seconds", "simulation_seconds")]
+        identical = all(f[cols].equals(frames[0][cols]) for f in frames[1:] + [df1w])
+        t1, t2 = float(np.median(serial_t)), float(np.median(proc_t))
         speedup = t1 / t2
-        per_task_1 = _task_seconds(df1)
+        per_task_1 = _task_seconds(frames[0])
+        load_end = os.getloadavg()[0]
+        rows_t = []
+        for r in range(rounds):
+            rows_t.append([f"serial (round {r + 1})", 1, fmt_s(serial_t[r]), f"{n_tasks / serial_t[r]:.2f}",
+                           "1.00x", "-"])
+            rows_t.append([f"processes (round {r + 1})", 2, fmt_s(proc_t[r]), f"{n_tasks / proc_t[r]:.2f}",
+                           f"{pairs[r]:.2f}x", "yes" if identical else "**NO**"])
+        rows_t.append(["processes", 1, fmt_s(t1w), f"{n_tasks / t1w:.2f}", f"{t1 / t1w:.2f}x",
+                       "yes" if identical else "**NO**"])
         lines += [
             f"`paper-quick` cut to {reps} repetition{'s' if reps > 1 else ''} (k = {cfg['ks'][0]}.."
             f"{cfg['ks'][-1]}, six methods, euler and saturated): {n_tasks} tasks, "
-            f"{2 * n_tasks} rows, from an empty database. Load average at the start: {load:.1f} "
-            f"on {os.cpu_count()} cores (the machine is shared).",
+            f"{2 * n_tasks} rows, each run from an empty database; wall times include starting "
+            f"the worker processes (about 3 s: imports of scipy, scikit-learn and numba, and "
+            f"loading the compiled kernels). Load average {load:.1f} at the start and "
+            f"{load_end:.1f} at the end, on {os.cpu_count()} cores.",
             "",
-            table(["executor", "workers", "wall", "tasks/s", "speed-up", "rows identical"], [
-                ["serial", 1, fmt_s(t1), f"{n_tasks / t1:.2f}", "1.00x", "-"],
-                ["processes", 2, fmt_s(t2), f"{n_tasks / t2:.2f}", f"{speedup:.2f}x",
-                 "yes" if identical else "**NO**"],
-            ]),
+            table(["executor", "workers", "wall", "tasks/s", "speed-up vs serial", "rows identical"], rows_t),
             "",
+            f"**2 workers against 1: {speedup:.2f}x** (median serial {fmt_s(t1)} over median "
+            f"2-worker {fmt_s(t2)}; per round: {', '.join(f'{p:.2f}x' for p in pairs)}). "
             f"Full `paper-quick` (540 tasks): about {fmt_s(540 * t1 / n_tasks)} with 1 worker and "
-            f"{fmt_s(540 * t2 / n_tasks)} with 2 (scaled from the rows above).",
+            f"{fmt_s(540 * t2 / n_tasks)} with 2.",
             "",
             "Compute time per task (selection + both models), serial, by method:",
             "",
@@ -118,15 +140,12 @@ def main(quick=False):
             "",
             f"Estimated `paper` wall time: {total / 3600:.1f} h of compute, so about "
             f"**{wall_2 / 3600:.1f} h with 2 workers** at the measured 2-worker efficiency "
-            f"({efficiency:.0%}), {total / 7200:.1f} h at perfect scaling. Not measured end to end "
-            f"(it would take that long); the estimate that `leaderlab run` prints before starting "
-            f"comes from the same kind of sample. `huge_random` is "
+            f"({efficiency:.0%}), {total / 7200:.1f} h at perfect scaling. The full preset's wall time "
+            f"measured end to end is in the paper-run section. `huge_random` is "
             f"{_share(per, 'huge_random', all_k):.0%} of the compute.",
             "",
-            "Caveat: this machine's 2 cores were shared with other jobs during the run (load "
-            f"average {load:.1f} at the start, {os.getloadavg()[0]:.1f} at the end), so the "
-            "2-worker speed-up and the per-task times above are lower bounds of what an idle "
-            "machine gives; the rows are identical whatever the executor and worker count.",
+            f"Load average {load:.1f} at the start of this benchmark and {os.getloadavg()[0]:.1f} at "
+            "its end. The rows are identical whatever the executor and worker count.",
         ]
     return "\n".join(lines)
 

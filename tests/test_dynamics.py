@@ -114,45 +114,58 @@ def test_euler_auto_always_equals_loop():
 @pytest.mark.slow
 def test_euler_band_covers_loop_rounding():
     """Re-measure how far the float loop's error strays from the closed form's model at the
-    stopping step and the step before; the certification band must cover it 5x over."""
+    stopping step and the step before, on runs the calibration never saw: inside the regime
+    where the closed form decides, the band must be at least twice the drift (it was
+    TAU_MARGIN = 4 times the worst drift of the calibration), and every step count must be
+    the loop's."""
     import scipy.linalg as la
 
     from leaderlab import _euler_model as em
     from leaderlab._simulate import Problem, _grounded_rows
 
     u = np.finfo(float).eps / 2
-    worst = 0.0
-    for seed in range(24):
-        n = [10, 20, 40, 60, 100, 100][seed % 6]
-        dt = [1e-3, 5e-4, 2e-3, 1e-4][seed % 4]
-        weights = (0.0, [50.0, 5.0, 1.0][seed % 3])
-        net = small_network(n, 100 + seed, weights) if n < 100 else ll.random_geometric_network(
-            100, seed=seed, weights=weights)
-        leaders = pick(n, 1 + seed % 5, seed)
-        loop = simulate(net, leaders, dt=dt, method="loop", max_steps=400_000)
+    worst, inside = 0.0, 0
+    for seed in range(60):
+        if seed % 2 == 0:   # the paper's setting
+            n, dt, weights, k, error = 100, 1e-3, (0.0, 50.0), 1 + (seed // 2) % 5, 5e-10
+        else:
+            n = [10, 20, 40, 60, 100][seed % 5]
+            dt = [1e-3, 5e-4, 2e-3, 1e-4][seed % 4]
+            weights = (0.0, [50.0, 5.0, 1.0][seed % 3])
+            k, error = 1 + seed % 4, [5e-10, 1e-8, 1e-12][seed % 3]
+        net = ll.random_geometric_network(n, seed=900_000 + seed, weights=weights)
+        leaders = pick(n, k, seed)
+        opts = dict(dt=dt, error=error, max_steps=300_000)
+        loop = simulate(net, leaders, method="loop", **opts)
         if not loop.converged or loop.steps < 2:
             continue
+        assert simulate(net, leaders, **opts).steps == loop.steps
         s = loop.steps
         fol = np.setdiff1d(np.arange(n), leaders)
-        prev = simulate(net, leaders, dt=dt, method="loop", max_steps=s - 1).final_state
+        prev = simulate(net, leaders, method="loop", **dict(opts, max_steps=s - 1)).final_state
         x0 = np.array(net.positions)
         xs = ll.limit_state(net, leaders, x0)
         lam, vec = la.eigh(net.laplacian.toarray()[np.ix_(fol, fol)])
+        xscale = max(np.abs(x0).max(), np.abs(xs).max())
+        band = em.band_halfwidth(lam, dt, xscale, error)
+        if band is None:
+            continue
+        inside += 1
         ip, ix, da = _grounded_rows(net, leaders)
         pr = Problem(net=net, n=n, d=2, leaders=leaders, followers=fol, x0=x0, target=xs,
-                     limit_full=None, indptr=ip, indices=ix, data=da, l_ff=None, error=5e-10,
-                     dt=dt, max_steps=400_000, criterion="per_axis", record_every=None)
+                     limit_full=None, indptr=ip, indices=ix, data=da, error=error,
+                     dt=dt, max_steps=300_000, criterion="per_axis", record_every=None)
         delta = em.refined_limit_offset(pr, lam, vec)
         c = vec.T @ ((x0[fol] - xs) - delta)
         g = vec.T @ delta
         mu = 1 - dt * lam
-        band = u * np.abs(x0).max() * max(em.TAU_FLOOR,
-                                          em.TAU_FACTOR * np.sqrt(fol.size) / (dt * lam[0]) ** 2)
         for q, st in ((s - 1, prev), (s, loop.final_state)):
-            measured = np.sqrt(((st[fol] - xs) ** 2).sum(0))
-            model = np.sqrt(((g + mu[:, None] ** q * c) ** 2).sum(0))
-            worst = max(worst, np.abs(measured - model).max() / band)
-    assert worst < 0.2
+            # The criterion's value (largest per-axis norm), as the stopping rule sees it.
+            measured = np.sqrt(((st[fol] - xs) ** 2).sum(0)).max()
+            model = np.sqrt(((g + mu[:, None] ** q * c) ** 2).sum(0)).max()
+            worst = max(worst, abs(measured - model) / band)
+    assert inside >= 25
+    assert worst < 0.5
 
 
 def test_euler_unstable_step_is_reported():

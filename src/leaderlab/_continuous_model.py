@@ -21,7 +21,7 @@ def run(problem, *, seed=None, validate_only=False):
     params = {}
     if validate_only:
         return params
-    lam, vec = la.eigh(problem.l_ff.toarray(), check_finite=False)
+    lam, vec = la.eigh(problem.l_ff_dense, check_finite=False)
     rate = float(lam[0])
     c = vec.T @ (problem.x0[problem.followers] - problem.target)
     c2 = c * c

@@ -6,7 +6,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ._errors import LeaderlabError
-from ._grounded_laplacian import _check_network, _leaderless, followers_of
+from ._grounded_laplacian import _check_network, _dense_laplacian, _leaderless, followers_of
 from ._validation import check_leaders
 
 __all__ = ["convergence_rate", "RATE_METHODS"]
@@ -99,17 +99,6 @@ def _dense_rate(net, followers):
     else:
         a = lap[followers][:, followers].toarray()
     return smallest_eigenvalue_dense(a)
-
-
-def _dense_laplacian(net):
-    # Cached on the instance so that repeated rate calls (selection methods score thousands of
-    # leader sets on one network) do not rebuild it; Network.__setattr__ lets cached values in.
-    cached = net.__dict__.get("_dense_laplacian_cache")
-    if cached is None:
-        cached = net.laplacian.toarray()
-        cached.flags.writeable = False
-        net.__dict__["_dense_laplacian_cache"] = cached
-    return cached
 
 
 def _shift_invert_rate(l_ff, tol):

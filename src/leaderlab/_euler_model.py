@@ -16,14 +16,16 @@ limit solve's rounding, ``u |x| lambda_max / lambda_min``, a noticeable fraction
 decrease at the threshold. The closed form therefore models the loop's error as
 ``delta + V diag(mu^s) c``, with ``delta`` the rounding of the computed limit (one step of
 iterative refinement with an extended-precision residual) and ``c`` taken about the refined
-limit. What remains is the loop's own rounding. Its worst kind is stagnation: near the limit a
-coordinate moves by ``dt lambda |e_i|`` per step, a few ulps when ``dt lambda_min`` is small,
-and the rounding of every such increment biases the decay; the loop's error then drifts from
-the exact one, by up to about ``1e-4 u |x| sqrt(nf) / (dt lambda_min)^2`` in our measurements.
-When the threshold lies within ``u |x| max(16, 5e-4 sqrt(nf) / (dt lambda_min)^2)`` of the
-modelled error at the stopping step or the step before, the closed form cannot decide and the
-compiled loop
-(the plain loop's floating-point operations) is run instead. Either way the step count is the
+limit. What remains is the loop's own rounding, which no closed form can know: every step
+rounds every coordinate by up to half an ulp, and those roundings decay with the modes, so the
+loop's error wanders from the model by a random walk of about ``u |x| F``,
+``F = sqrt(sum_i 1 / (1 - mu_i^2))``, with heavy tails (runs of coherent rounding). Where the
+last steps' increments are only a few ulps, or ``dt lambda_min`` is small, rounding stagnates
+and the drift is far larger. The closed form therefore decides only inside the regime where
+this drift was measured (``band_halfwidth``: 5,300 runs, ``benchmarks/calibrate_euler_band.py``)
+and only when the threshold lies outside ``TAU_MARGIN`` times the worst drift seen there, on
+both sides of the stopping step. Otherwise the compiled loop (the plain loop's floating-point
+operations) is run. Either way the step count is the
 plain loop's; ``info["counted_by"]`` says which way it was found.
 """
 
@@ -33,18 +35,22 @@ import scipy.linalg as la
 from ._dynamics_kernels import CAP_NONE
 from ._simulate import not_converged_reason
 
-__all__ = ["run", "CLOSED_FORM_MAX", "TAU_FACTOR"]
+__all__ = ["run", "CLOSED_FORM_MAX", "band_halfwidth"]
 
 # Above this many followers the O(nf^3) eigendecomposition costs more than stepping.
 CLOSED_FORM_MAX = 2000
-# Half-width of the undecidable band around the threshold: u max|x| times
-# max(TAU_FLOOR, TAU_FACTOR sqrt(nf) / (dt lambda_min)^2). Over 32 networks (n 10..100, dt 1e-4
-# to 2e-3, weights up to 1, 5, 50) the plain loop's deviation from the refined model at the
-# stopping step was at most 1.8 u max|x| when dt lambda_min > 0.01, and at most
-# 9e-5 u max|x| sqrt(nf) / (dt lambda_min)^2 below: the band is 5x the worst seen
-# (tests/test_dynamics.py::test_euler_band_covers_loop_rounding, marked slow, re-measures it).
-TAU_FLOOR = 16.0
-TAU_FACTOR = 5e-4
+# Where and how far the float loop's error strays from the refined model (see the module
+# docstring), in units of u max|x|, measured by benchmarks/calibrate_euler_band.py over CALIBRATED
+# runs; tests/test_dynamics.py::test_euler_band_covers_loop_rounding (marked slow) re-measures
+# a sample. The closed form decides only inside the measured random-walk regime
+# (dt lambda_min >= RANDOM_REGIME and iota >= IOTA_MIN) and outside a band TAU_MARGIN times the
+# worst deviation seen there.
+CALIBRATED = 5300
+RANDOM_REGIME = 2e-3
+IOTA_MIN = 100.0
+SEEN_F = 8.0
+SEEN_S = 3e-3
+TAU_MARGIN = 4.0
 _U = np.finfo(np.float64).eps / 2
 
 
@@ -68,13 +74,14 @@ def run(problem, *, seed=None, validate_only=False, method="auto"):
         return params
     nf = problem.followers.size
     dt = problem.dt
+    dense = problem.l_ff_dense if nf <= CLOSED_FORM_MAX else None
     # Gershgorin: |lambda| <= max row sum of |L_FF|, enough to skip the eigensolve for stability.
-    lam_max_bound = float(np.max(np.abs(problem.l_ff).sum(axis=1)))
-    dense = problem.l_ff.toarray() if nf <= CLOSED_FORM_MAX else None
+    lam_max_bound = float(np.max(np.abs(dense if dense is not None else problem.l_ff).sum(axis=1)))
     info = {}
     closed = None
     if method != "loop" and nf <= CLOSED_FORM_MAX:
-        lam, vec = la.eigh(dense, check_finite=False)
+        # The divide-and-conquer driver: 1.5x faster than the default at n = 100.
+        lam, vec = la.eigh(dense, check_finite=False, driver="evd")
         rate = float(lam[0])
         if dt * lam[-1] >= 2.0:
             return _unstable(problem, rate, float(lam[-1]), params)
@@ -139,15 +146,42 @@ def _loop(problem):
 def refined_limit_offset(problem, lam, vec):
     """``delta = x* - target``: the rounding of the computed limit, from one refinement step
     with the residual ``W_FL x_L - L_FF target`` in extended precision."""
-    from ._convergence_rate import _dense_laplacian
-
-    full = _dense_laplacian(problem.net)
-    f, ld = problem.followers, problem.leaders
-    lq = full[np.ix_(f, f)].astype(np.longdouble)
-    lfl = full[np.ix_(f, ld)].astype(np.longdouble)
-    xl = problem.x0[ld].astype(np.longdouble)
-    resid = (-(lfl @ xl) - lq @ problem.target.astype(np.longdouble)).astype(np.float64)
+    # The residual is -(L y)_F with y the leaders' states and the followers' computed limit:
+    # summed over the grounded rows' nonzeros only, in long double.
+    y = problem.x0.astype(np.longdouble)
+    y[problem.followers] = problem.target
+    f = problem.followers
+    starts = problem.indptr[f]
+    ends = problem.indptr[f + 1]
+    nonempty = ends > starts
+    terms = problem.data.astype(np.longdouble)[:, None] * y[problem.indices]
+    sums = np.zeros((f.size, y.shape[1]), dtype=np.longdouble)
+    if nonempty.any():
+        # reduceat sums terms[starts[r]:starts[r + 1]]: the follower rows are contiguous in the
+        # grounded CSR arrays (the leaders' rows are empty), so each segment is one row.
+        sums[nonempty] = np.add.reduceat(terms, starts[nonempty], axis=0)
+    resid = (-sums).astype(np.float64)
     return vec @ ((vec.T @ resid) / lam[:, None])
+
+
+def band_halfwidth(lam, dt, xscale, error):
+    """Half-width (in the units of ``xscale``) of the band around the threshold within which
+    the closed form cannot tell the float loop's stopping step, or None outside the regime
+    where the loop's rounding was calibrated (the loop must then run).
+
+    ``F = sqrt(sum_i 1 / (1 - mu_i^2))`` is the size of a random walk of one rounding per step
+    decaying by ``mu_i`` in mode i; ``S = sqrt(nf) / (dt lambda_min)^2`` the coherent
+    (stagnating) drift; ``iota = dt lambda_min error / (sqrt(nf) u max|x|)`` the last steps'
+    increments in rounding units.
+    """
+    dl = dt * lam
+    nf = lam.size
+    iota = float(dl[0]) * error / (np.sqrt(nf) * _U * xscale)
+    if dl[0] < RANDOM_REGIME or iota < IOTA_MIN:
+        return None
+    f = float(np.sqrt(np.sum(1.0 / (dl * (2.0 - dl)))))
+    stag = float(np.sqrt(nf) / dl[0] ** 2)
+    return _U * xscale * TAU_MARGIN * min(SEEN_F * f, SEEN_S * stag)
 
 
 def _closed_form(problem, dense, lam, vec):
@@ -178,9 +212,8 @@ def _closed_form(problem, dense, lam, vec):
 
     crit = problem.crit
     gnorm = float(crit(np.sqrt(np.sum(g * g, axis=0))))
-    xscale = float(np.max(np.abs(problem.x0)))
-    tau = _U * max(xscale, float(np.max(np.abs(problem.target)))) * max(
-        TAU_FLOOR, TAU_FACTOR * np.sqrt(lam.size) / (dt * float(lam[0])) ** 2)
+    xscale = max(float(np.max(np.abs(problem.x0))), float(np.max(np.abs(problem.target))))
+    tau = band_halfwidth(lam, dt, xscale, error)
     smax = problem.max_steps
 
     def holds(s):
@@ -189,9 +222,7 @@ def _closed_form(problem, dense, lam, vec):
     if holds(0):
         s = 0
     else:
-        lo, hi = 0, 1
-        while hi < smax and not holds(hi):
-            lo, hi = hi, min(2 * hi, smax)
+        lo, hi = _search_bracket(mu, c, error, crit, smax, holds)
         if not holds(hi):
             s = None
         else:
@@ -202,22 +233,90 @@ def _closed_form(problem, dense, lam, vec):
                 else:
                     lo = mid
             s = hi
-    info = {"closed_form_band": tau + gnorm}
+    info = {"closed_form_band": float("inf") if tau is None else tau}
+    if tau is None:
+        tau = np.inf  # outside the calibrated regime nothing is decided here
     if s is None:
-        # Certain only if even the most favourable rounding leaves the error above the bound.
-        decided = float(crit(model_norms(smax))) - gnorm - tau > error
+        # Certain only if even the worst-case rounding leaves the error above the bound.
+        decided = float(crit(model_norms(smax))) - gnorm - _worst_rounding(problem, mu, xscale) > error
         return dict(decided=decided, steps=smax, converged=False,
                     final=problem.target + delta + vec @ (np.power(mu, smax)[:, None] * c),
                     max_speed=_max_speed(lam, vec, mu, c, smax), info=info)
+    # The loop's modelled error includes the limit's rounding g, which can move the crossing
+    # by a step from the monotone part's.
+    # (g is far smaller than one step's decrease at any threshold the closed form can decide;
+    # a few moves at most, else the band check below fails and the loop decides.)
     at = float(crit(loop_norms(s)))
+    for _ in range(8):
+        if at <= error or s >= smax:
+            break
+        s += 1
+        at = float(crit(loop_norms(s)))
+    for _ in range(8):
+        if s == 0 or float(crit(loop_norms(s - 1))) > error:
+            break
+        s -= 1
+        at = float(crit(loop_norms(s)))
     # The loop must not stop before s: at s - 1 by the modelled error itself, earlier by the
     # monotone part (the rounding offset g can shift the error by at most gnorm).
     before = float(crit(loop_norms(s - 1))) if s > 0 else np.inf
     earlier = float(crit(model_norms(s - 2))) - gnorm if s > 1 else np.inf
     decided = at <= error - tau and min(before, earlier) > error + tau
+    # How far the threshold lies from the modelled error on either side of the stopping step.
+    info["closed_form_margin"] = min(error - at, min(before, earlier) - error)
     final = problem.target + delta + vec @ (np.power(mu, s)[:, None] * c)
     return dict(decided=decided, steps=int(s), converged=True, final=final,
                 max_speed=_max_speed(lam, vec, mu, c, s), info=info)
+
+
+def _worst_rounding(problem, mu, xscale):
+    """A worst-case bound on how far the float loop's error can stray from the exact iteration.
+
+    One step ``x_i <- x_i - dt (L x)_i`` rounds by at most ``u |x_i| + u dt |(L x)_i| +
+    dt gamma_m sum_j |L_ij| |x_j|`` (``m`` terms in the row), at most
+    ``u X (1 + 2 dt L_ii (m + 2))`` while every coordinate stays within ``X`` of the origin,
+    which holds when ``dt L_ii <= 1`` (each step is then a convex combination). The roundings
+    decay by at most ``max|mu|`` per step, so their sum is at most ``||rho|| / (1 - max|mu|)``.
+    Infinite when the premise fails.
+    """
+    data, indptr = problem.data, problem.indptr
+    f = problem.followers
+    diag = np.zeros(f.size)
+    for r, i in enumerate(f):
+        row = slice(indptr[i], indptr[i + 1])
+        diag[r] = float(np.sum(data[row][data[row] > 0]))
+    m = (indptr[f + 1] - indptr[f]).astype(float)
+    a = float(np.max(np.abs(mu)))
+    if problem.dt * diag.max() > 1.0 or a >= 1.0:
+        return np.inf
+    rho = _U * xscale * (1.0 + 2.0 * problem.dt * diag * (m + 2.0)) * 1.01
+    return float(np.sqrt(np.sum(rho * rho)) / (1.0 - a))
+
+
+def _search_bracket(mu, c, error, crit, smax, holds):
+    """``(lo, hi)`` with ``holds(lo)`` false and ``hi`` the first step where it holds, if any
+    at or before ``smax``.
+
+    The error norms are squeezed between the slowest mode alone and every mode decaying at the
+    largest ``|mu|``: ``|mu_1|^s crit(|c_1|) <= crit(norms(s)) <= max|mu|^s crit(||c||)``
+    (``crit`` is monotone and homogeneous), which brackets the step to within a few hundred;
+    the doubling search from 0 is the fallback if rounding puts a bound on the wrong side.
+    """
+    a = np.abs(mu)
+    m1, mmax = float(a[0]), float(a.max())
+    lo_c = float(crit(np.abs(c[0])))
+    hi_c = float(crit(np.sqrt(np.sum(c * c, axis=0))))
+    lo, hi = 0, 1
+    if 0.0 < m1 < 1.0 and mmax < 1.0 and lo_c > 0.0 and error > 0.0:
+        s_lo = int(np.floor(np.log(error / lo_c) / np.log(m1))) - 1 if lo_c > error else 0
+        s_hi = int(np.ceil(np.log(error / hi_c) / np.log(mmax))) + 1 if hi_c > error else 1
+        s_lo = min(max(s_lo, 0), smax)
+        s_hi = min(max(s_hi, s_lo + 1), smax)
+        if (s_lo == 0 or not holds(s_lo)) and holds(s_hi):
+            return s_lo, s_hi
+    while hi < smax and not holds(hi):
+        lo, hi = hi, min(2 * hi, smax)
+    return lo, hi
 
 
 def _max_speed(lam, vec, mu, c, steps):
@@ -230,12 +329,18 @@ def _max_speed(lam, vec, mu, c, steps):
     with np.errstate(divide="ignore"):
         log_mu2 = 2.0 * np.log(np.abs(mu))
     best = 0.0
-    s0, block = 0, 1
+    nf, d = c.shape
+    s0, block = 0, 32
     while s0 < steps:
         s = np.arange(s0, min(s0 + block, steps))
         pw = np.power(mu[None, :], s[:, None])               # (b, nf)
-        vel = np.matmul(vec, pw[:, :, None] * lc[None])       # (b, nf, d)
-        best = max(best, float(np.sqrt(np.max(np.sum(vel * vel, axis=2)))))
+        # One product for the whole block: (nf, nf) @ (nf, d b), axes last so sums are contiguous.
+        modal = (lc[:, :, None] * pw.T[:, None, :]).reshape(nf, d * s.size)
+        vel = (vec @ modal).reshape(nf, d, s.size)
+        sq = vel[:, 0] * vel[:, 0]
+        for j in range(1, d):
+            sq += vel[:, j] * vel[:, j]
+        best = max(best, float(np.sqrt(sq.max())))
         s0 = int(s[-1]) + 1
         if s0 >= steps or np.sqrt(np.exp(s0 * log_mu2) @ lc2) <= best:
             break

@@ -15,6 +15,9 @@ __all__ = ["laplacian", "grounded_laplacian", "limit_state", "leaderless_followe
 
 # Up to this many followers, dense LAPACK is faster than sparse factorisations.
 DENSE_MAX = 1500
+# Up to this many nodes the network's dense Laplacian is cached and sliced instead of the
+# sparse one (slicing a csr_array costs more than the whole solve at n = 100).
+SMALL_DENSE = 400
 
 
 def _check_network(net):
@@ -127,14 +130,23 @@ def limit_state(net, leaders, x):
         raise LeaderlabError("x contains NaN or infinite values")
     followers = followers_of(net.n, leaders)
     x2 = x.reshape(net.n, -1)
-    w_fl = net.weights[followers][:, leaders]
-    rhs = w_fl @ x2[leaders]  # -L_FL x_L, since L_FL = -W_FL
+    # -L_FL x_L = W_FL x_L, as W z with z zero off the leaders: every row sums its leader
+    # terms in the same column order as W_FL would (the zero terms change no sum), without
+    # slicing the sparse matrix.
+    z = np.zeros_like(x2)
+    z[leaders] = x2[leaders]
+    rhs = (net.weights @ z)[followers]
     out = np.empty((followers.size, x2.shape[1]))
     free = _leaderless(net, leaders, followers)
     grounded = ~free
     if grounded.any():
-        l_ff = net.laplacian[followers[grounded]][:, followers[grounded]]
-        out[grounded] = _spd_solve(l_ff, rhs[grounded])
+        g = followers[grounded]
+        if net.n <= SMALL_DENSE:
+            a = _dense_laplacian(net)[np.ix_(g, g)]
+            out[grounded] = la.cho_solve(la.cho_factor(a, check_finite=False), rhs[grounded],
+                                         check_finite=False)
+        else:
+            out[grounded] = _spd_solve(net.laplacian[g][:, g], rhs[grounded])
     if free.any():
         w_ff = net.weights[followers[free]][:, followers[free]]
         _, labels = connected_components(w_ff, directed=False)
@@ -143,6 +155,18 @@ def limit_state(net, leaders, x):
         means = np.stack([np.bincount(labels, weights=xs[:, j]) for j in range(xs.shape[1])], 1)
         out[free] = means[labels] / counts[labels, None]
     return out.reshape((followers.size,) + x.shape[1:])
+
+
+def _dense_laplacian(net):
+    """The dense Laplacian of ``net`` (read-only), built once per network."""
+    # Cached on the instance so that repeated rate calls (selection methods score thousands of
+    # leader sets on one network) do not rebuild it; Network.__setattr__ lets cached values in.
+    cached = net.__dict__.get("_dense_laplacian_cache")
+    if cached is None:
+        cached = net.laplacian.toarray()
+        cached.flags.writeable = False
+        net.__dict__["_dense_laplacian_cache"] = cached
+    return cached
 
 
 def _spd_solve(a, b):

@@ -7,9 +7,9 @@ this module validates the input, builds what every model needs (followers, limit
 arrays) and assembles the result.
 """
 
-from dataclasses import dataclass, field, fields
-
+import functools
 import inspect
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 import scipy.sparse as sp
@@ -152,7 +152,8 @@ class Problem:
 
     ``x0`` is the full (n, d) initial state; ``target`` the followers' limit (nf, d);
     ``indptr, indices, data`` the CSR Laplacian with the leaders' rows emptied (columns
-    sorted); ``l_ff`` the grounded Laplacian (csr_array).
+    sorted). The grounded Laplacian, ``l_ff`` (csr_array) and ``l_ff_dense``, is built on
+    first use: the time-stepping models never need it.
     """
 
     net: object
@@ -166,12 +167,23 @@ class Problem:
     indptr: np.ndarray
     indices: np.ndarray
     data: np.ndarray
-    l_ff: object
     error: float
     dt: float
     max_steps: int
     criterion: str
     record_every: int | None
+
+    @functools.cached_property
+    def l_ff(self):
+        return sp.csr_array(self.net.laplacian[self.followers][:, self.followers])
+
+    @functools.cached_property
+    def l_ff_dense(self):
+        from ._grounded_laplacian import SMALL_DENSE, _dense_laplacian
+
+        if self.n <= SMALL_DENSE:
+            return _dense_laplacian(self.net)[np.ix_(self.followers, self.followers)]
+        return self.l_ff.toarray()
 
     @property
     def use_norm(self):
@@ -183,6 +195,12 @@ class Problem:
         if self.criterion == "norm":
             return np.sqrt(np.sum(a * a, axis=-1))
         return np.max(a, axis=-1)
+
+
+@functools.lru_cache(maxsize=None)
+def _model_options(runner):
+    return [p for p in inspect.signature(runner).parameters
+            if p not in ("problem", "seed", "validate_only")]
 
 
 def _grounded_rows(net, leaders):
@@ -312,8 +330,7 @@ def simulate(net, leaders, *, model="euler", error=5e-10, dt=1e-3, max_steps=2_0
     leaders = check_leaders(leaders, net.n)
     if model not in runners:
         raise LeaderlabError(f"model == {model!r}, must be one of {', '.join(MODELS)}")
-    options = [p for p in inspect.signature(runners[model]).parameters
-               if p not in ("problem", "seed", "validate_only")]
+    options = _model_options(runners[model])
     unknown = sorted(set(model_options) - set(options))
     if unknown:
         raise LeaderlabError(
@@ -336,7 +353,7 @@ def simulate(net, leaders, *, model="euler", error=5e-10, dt=1e-3, max_steps=2_0
     problem = Problem(
         net=net, n=net.n, d=x0.shape[1], leaders=leaders, followers=followers, x0=x0, target=target,
         limit_full=limit_full, indptr=indptr, indices=indices, data=data,
-        l_ff=sp.csr_array(net.laplacian[followers][:, followers]), error=error, dt=dt,
+        error=error, dt=dt,
         max_steps=max_steps, criterion=criterion, record_every=record_every,
     )
     params = {"error": error, "dt": dt, "max_steps": max_steps, "criterion": criterion,

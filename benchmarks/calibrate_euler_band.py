@@ -1,0 +1,122 @@
+"""Calibrate the ``euler`` closed form's undecidable band against the float loop itself.
+
+    python benchmarks/calibrate_euler_band.py [--cases N] [--workers W]
+
+For every case (a network, leaders, dt, weights, error) the compiled loop (the plain loop's
+floating-point operations) is run to its stopping step ``s``; its criterion values at ``s - 1``
+and ``s`` are compared with the closed form's refined model (``_euler_model``). The deviation
+``D`` (in units of ``u max|x|``) is reported against the random-walk size
+``F = sqrt(sum_i 1 / (1 - mu_i^2))`` where ``dt lambda_min >= RANDOM_REGIME``, and against the
+stagnation term ``sqrt(nf) / (dt lambda_min)^2`` below it. Every case also checks that
+``simulate(model="euler")`` (closed form where it decides) gives the loop's step count.
+
+Half of the cases are the paper's setting (n = 100, weights in (0, 50], dt = 1 ms,
+error 5e-10 m, k = 1..5); the rest vary n, dt, weights, k and the error.
+"""
+
+import argparse
+import json
+import multiprocessing as mp
+import sys
+
+import numpy as np
+
+
+def _cases(n_cases, offset=0):
+    out = []
+    for i in range(offset, offset + n_cases):
+        if i % 2 == 0:
+            out.append(dict(n=100, seed=1000 + i, dt=1e-3, wmax=50.0, k=1 + (i // 2) % 5, error=5e-10))
+        else:
+            j = i // 2
+            out.append(dict(n=[10, 20, 40, 60, 100][j % 5], seed=5000 + i, dt=[1e-3, 5e-4, 2e-3, 1e-4][j % 4],
+                            wmax=[50.0, 5.0, 1.0][j % 3], k=1 + j % 5, error=[5e-10, 1e-8, 1e-12][(j // 3) % 3]))
+    return out
+
+
+def _one(case):
+    import scipy.linalg as la
+
+    import leaderlab as ll
+    from leaderlab import _euler_model as em
+    from leaderlab._simulate import Problem, _grounded_rows
+
+    u = np.finfo(float).eps / 2
+    n, dt, error = case["n"], case["dt"], case["error"]
+    net = ll.random_geometric_network(n, seed=case["seed"], weights=(0.0, case["wmax"]))
+    rng = np.random.default_rng(case["seed"])
+    leaders = np.sort(rng.choice(n, case["k"], replace=False))
+    opts = dict(dt=dt, error=error, max_steps=300_000)
+    loop = ll.simulate(net, leaders, method="loop", **opts)
+    if not loop.converged or loop.steps < 3:
+        return None
+    auto = ll.simulate(net, leaders, **opts)
+    s = loop.steps
+    fol = np.setdiff1d(np.arange(n), leaders)
+    prev = ll.simulate(net, leaders, method="loop", **dict(opts, max_steps=s - 1)).final_state
+    x0 = np.array(net.positions)
+    xs = ll.limit_state(net, leaders, x0)
+    lam, vec = la.eigh(net.laplacian.toarray()[np.ix_(fol, fol)], driver="evd")
+    ip, ix, da = _grounded_rows(net, leaders)
+    pr = Problem(net=net, n=n, d=2, leaders=leaders, followers=fol, x0=x0, target=xs,
+                 limit_full=None, indptr=ip, indices=ix, data=da, error=error, dt=dt,
+                 max_steps=300_000, criterion="per_axis", record_every=None)
+    delta = em.refined_limit_offset(pr, lam, vec)
+    c = vec.T @ ((x0[fol] - xs) - delta)
+    g = vec.T @ delta
+    mu = 1 - dt * lam
+    xscale = max(np.abs(x0).max(), np.abs(xs).max())
+    dev = 0.0
+    for q, st in ((s - 1, prev), (s, loop.final_state)):
+        # The criterion's value (the largest per-axis norm), as the stopping rule sees it: an
+        # axis far below the threshold may drift more, but cannot move the count.
+        measured = np.sqrt(((st[fol] - xs) ** 2).sum(0)).max()
+        model = np.sqrt(((g + mu[:, None] ** q * c) ** 2).sum(0)).max()
+        dev = max(dev, float(abs(measured - model)))
+    dl = dt * lam
+    return dict(case, steps=int(s), dtl1=float(dl[0]), D=dev / (u * xscale),
+                F=float(np.sqrt(np.sum(1.0 / (dl * (2 - dl))))),
+                stag=float(np.sqrt(fol.size) / dl[0] ** 2),
+                band=float(em.band_halfwidth(lam, dt, xscale) / (u * xscale)),
+                counted_by=auto.info.get("counted_by"), same_steps=bool(auto.steps == s))
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--cases", type=int, default=1300)
+    p.add_argument("--offset", type=int, default=0, help="first case index (a different sample)")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--jsonl", help="also write every case here")
+    args = p.parse_args(argv)
+    from leaderlab import _euler_model as em
+
+    with mp.get_context("spawn").Pool(args.workers) as pool:
+        rows = [r for r in pool.imap(_one, _cases(args.cases, args.offset), chunksize=4) if r is not None]
+    if args.jsonl:
+        with open(args.jsonl, "w") as fh:
+            for r in rows:
+                fh.write(json.dumps(r) + "\n")
+    rnd = [r for r in rows if r["dtl1"] >= em.RANDOM_REGIME]
+    stag = [r for r in rows if r["dtl1"] < em.RANDOM_REGIME]
+    paper = [r for r in rows if r["n"] == 100 and r["dt"] == 1e-3 and r["wmax"] == 50 and r["error"] == 5e-10]
+    worst_band = max(r["D"] / r["band"] for r in rows)
+    print(f"{len(rows)} converged cases ({len(paper)} in the paper's setting)")
+    print(f"random regime (dt lambda_min >= {em.RANDOM_REGIME:g}): {len(rnd)} cases, max D/F = "
+          f"{max(r['D'] / r['F'] for r in rnd):.3g} (constant TAU_SEEN_RANDOM = {em.TAU_SEEN_RANDOM})")
+    if stag:
+        print(f"below: {len(stag)} cases, max D/F = {max(r['D'] / r['F'] for r in stag):.3g}, "
+              f"max D/(sqrt(nf)/(dt lambda_min)^2) = {max(r['D'] / r['stag'] for r in stag):.3g}")
+    print(f"worst deviation / band half-width: {worst_band:.3f} (the band is {1 / worst_band:.1f}x the worst)")
+    for name, group in (("paper's setting", paper), ("all", rows)):
+        closed = sum(r["counted_by"] == "closed form" for r in group)
+        print(f"{name}: closed form decided {closed}/{len(group)}; step counts equal to the loop's: "
+              f"{sum(r['same_steps'] for r in group)}/{len(group)}")
+        for k in range(1, 6):
+            gk = [r for r in group if r["k"] == k]
+            if gk:
+                print(f"  k = {k}: closed form {sum(r['counted_by'] == 'closed form' for r in gk)}/{len(gk)}")
+    return 0 if all(r["same_steps"] for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
