@@ -74,10 +74,12 @@ def _one(case):
         model = np.sqrt(((g + mu[:, None] ** q * c) ** 2).sum(0)).max()
         dev = max(dev, float(abs(measured - model)))
     dl = dt * lam
+    band = em.band_halfwidth(lam, dt, xscale, error)
     return dict(case, steps=int(s), dtl1=float(dl[0]), D=dev / (u * xscale),
                 F=float(np.sqrt(np.sum(1.0 / (dl * (2 - dl))))),
                 stag=float(np.sqrt(fol.size) / dl[0] ** 2),
-                band=float(em.band_halfwidth(lam, dt, xscale) / (u * xscale)),
+                iota=float(dl[0] * error / (np.sqrt(fol.size) * u * xscale)),
+                band=None if band is None else float(band / (u * xscale)),
                 counted_by=auto.info.get("counted_by"), same_steps=bool(auto.steps == s))
 
 
@@ -90,23 +92,27 @@ def main(argv=None):
     args = p.parse_args(argv)
     from leaderlab import _euler_model as em
 
+    rows = []
+    fh = open(args.jsonl, "w") if args.jsonl else None
     with mp.get_context("spawn").Pool(args.workers) as pool:
-        rows = [r for r in pool.imap(_one, _cases(args.cases, args.offset), chunksize=4) if r is not None]
-    if args.jsonl:
-        with open(args.jsonl, "w") as fh:
-            for r in rows:
-                fh.write(json.dumps(r) + "\n")
-    rnd = [r for r in rows if r["dtl1"] >= em.RANDOM_REGIME]
-    stag = [r for r in rows if r["dtl1"] < em.RANDOM_REGIME]
+        for r in pool.imap(_one, _cases(args.cases, args.offset), chunksize=4):
+            if r is not None:
+                rows.append(r)
+                if fh:
+                    fh.write(json.dumps(r) + "\n")
+                    fh.flush()
+    if fh:
+        fh.close()
+    inside = [r for r in rows if r["band"] is not None]
     paper = [r for r in rows if r["n"] == 100 and r["dt"] == 1e-3 and r["wmax"] == 50 and r["error"] == 5e-10]
-    worst_band = max(r["D"] / r["band"] for r in rows)
-    print(f"{len(rows)} converged cases ({len(paper)} in the paper's setting)")
-    print(f"random regime (dt lambda_min >= {em.RANDOM_REGIME:g}): {len(rnd)} cases, max D/F = "
-          f"{max(r['D'] / r['F'] for r in rnd):.3g} (constant TAU_SEEN_RANDOM = {em.TAU_SEEN_RANDOM})")
-    if stag:
-        print(f"below: {len(stag)} cases, max D/F = {max(r['D'] / r['F'] for r in stag):.3g}, "
-              f"max D/(sqrt(nf)/(dt lambda_min)^2) = {max(r['D'] / r['stag'] for r in stag):.3g}")
-    print(f"worst deviation / band half-width: {worst_band:.3f} (the band is {1 / worst_band:.1f}x the worst)")
+    print(f"{len(rows)} converged cases ({len(paper)} in the paper's setting); {len(inside)} inside the "
+          f"regime where the closed form decides (dt lambda_min >= {em.RANDOM_REGIME:g}, "
+          f"iota >= {em.IOTA_MIN:g})")
+    if inside:
+        print(f"inside: max D/F = {max(r['D'] / r['F'] for r in inside):.3g} (SEEN_F = {em.SEEN_F:g}), "
+              f"max D/S = {max(r['D'] / r['stag'] for r in inside):.3g} (SEEN_S = {em.SEEN_S:g}); "
+              f"worst D / band = {max(r['D'] / r['band'] for r in inside):.3f} "
+              f"(1 / TAU_MARGIN = {1 / em.TAU_MARGIN:.3f})")
     for name, group in (("paper's setting", paper), ("all", rows)):
         closed = sum(r["counted_by"] == "closed form" for r in group)
         print(f"{name}: closed form decided {closed}/{len(group)}; step counts equal to the loop's: "

@@ -76,3 +76,17 @@ def test_bad_paths(tmp_path):
         read_results(tmp_path / "nope.sqlite")
     with pytest.raises(LeaderlabError, match="not a leaderlab results database"):
         read_results(other)
+
+
+def test_reading_leaves_no_wal_files_and_works_read_only(tmp_path, monkeypatch):
+    import leaderlab._results_db as rdb
+
+    path = tmp_path / "odd ?#name.sqlite"   # characters that would end a file: URI unescaped
+    with ResultsDB(path) as db:
+        db.open_run(CONFIG, "h1", n_tasks=1, n_rows=1)
+        db.write([row()])
+    assert len(read_results(path)) == 1 and read_run_info(path)["rows"] == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]
+    # Without write permission the reader connects read-only, and still reads everything.
+    monkeypatch.setattr(rdb.os, "access", lambda *a, **k: False)
+    assert len(read_results(path)) == 1 and read_run_info(path)["rows"] == 1

@@ -18,6 +18,7 @@ at any moment (even by SIGKILL) leaves every committed batch intact and nothing 
 import datetime as _dt
 import json
 import math
+import os
 import sqlite3
 from pathlib import Path
 
@@ -112,7 +113,13 @@ def _connect(path, *, create):
         if create:
             conn = sqlite3.connect(str(path), timeout=30.0)
         else:
-            conn = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=30.0)
+            # Read-write where allowed (nothing is written): the last connection to close then
+            # checkpoints the WAL and removes the -wal and -shm files, which a read-only one
+            # cannot do; read-only on a read-only file or directory.
+            writable = os.access(path, os.W_OK) and os.access(path.parent if str(path.parent) else ".", os.W_OK)
+            mode = "rw" if writable else "ro"
+            # as_uri percent-encodes the path ("?" or "#" in a name would end it otherwise).
+            conn = sqlite3.connect(f"{path.resolve().as_uri()}?mode={mode}", uri=True, timeout=30.0)
         conn.execute("PRAGMA busy_timeout = 30000")
         if create:
             existing = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
