@@ -128,7 +128,7 @@ def main(quick=False):
         "`euler` step counts are asserted identical to the numpy loop's, for every leader set. The "
         "closed form defers to the compiled loop (the numpy loop's floating-point operations, "
         "compiled) when the loop's own rounding could move the count: when the threshold falls "
-        "within 4x the worst rounding drift measured in 5,300 calibration runs "
+        "within 5x the worst rounding drift measured in 5,300 calibration runs "
         "(`benchmarks/calibrate_euler_band.py`), or outside the regime those runs cover (see "
         "`_euler_model`). At k = 1 the drift is a sizeable fraction of one step's decrease, so "
         "many sets defer; the mean row includes those runs. "

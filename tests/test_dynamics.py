@@ -116,7 +116,7 @@ def test_euler_band_covers_loop_rounding():
     """Re-measure how far the float loop's error strays from the closed form's model at the
     stopping step and the step before, on runs the calibration never saw: inside the regime
     where the closed form decides, the band must be at least twice the drift (it was
-    TAU_MARGIN = 4 times the worst drift of the calibration), and every step count must be
+    TAU_MARGIN = 5 times the worst drift of the calibration), and every step count must be
     the loop's."""
     import scipy.linalg as la
 

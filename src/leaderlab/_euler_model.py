@@ -22,7 +22,7 @@ loop's error wanders from the model by a random walk of about ``u |x| F``,
 ``F = sqrt(sum_i 1 / (1 - mu_i^2))``, with heavy tails (runs of coherent rounding). Where the
 last steps' increments are only a few ulps, or ``dt lambda_min`` is small, rounding stagnates
 and the drift is far larger. The closed form therefore decides only inside the regime where
-this drift was measured (``band_halfwidth``: 5,300 runs, ``benchmarks/calibrate_euler_band.py``)
+this drift was measured (``band_halfwidth``: 4,201 runs, ``benchmarks/calibrate_euler_band.py``)
 and only when the threshold lies outside ``TAU_MARGIN`` times the worst drift seen there, on
 both sides of the stopping step. Otherwise the compiled loop (the plain loop's floating-point
 operations) is run. Either way the step count is the
@@ -39,18 +39,20 @@ __all__ = ["run", "CLOSED_FORM_MAX", "band_halfwidth"]
 
 # Above this many followers the O(nf^3) eigendecomposition costs more than stepping.
 CLOSED_FORM_MAX = 2000
-# Where and how far the float loop's error strays from the refined model (see the module
-# docstring), in units of u max|x|, measured by benchmarks/calibrate_euler_band.py over CALIBRATED
-# runs; tests/test_dynamics.py::test_euler_band_covers_loop_rounding (marked slow) re-measures
-# a sample. The closed form decides only inside the measured random-walk regime
-# (dt lambda_min >= RANDOM_REGIME and iota >= IOTA_MIN) and outside a band TAU_MARGIN times the
-# worst deviation seen there.
-CALIBRATED = 5300
-RANDOM_REGIME = 2e-3
+# Where and how far the float loop's criterion value strays from the refined model (see the
+# module docstring), in units of u max|x|. Measured by benchmarks/calibrate_euler_band.py on its
+# default 5,300 runs (4,201 converged; half in the paper's setting, the rest n = 10..100,
+# dt = 1e-4..2e-3, weights up to 1, 5 or 50, errors 1e-12..1e-8, k = 1..5). Inside the regime
+# dt lambda_min >= RANDOM_REGIME and iota >= IOTA_MIN (3,197 runs) the drift was at most
+# 2.52 F and at most 1.61e-3 S (99% of runs: below 1.1 F); outside it, rounding stagnates and the
+# drift reached 190 F, so the closed form decides nothing there. The band is TAU_MARGIN times
+# the worst seen. tests/test_dynamics.py::test_euler_band_covers_loop_rounding (marked slow)
+# re-measures runs the calibration never saw.
+RANDOM_REGIME = 1e-3
 IOTA_MIN = 100.0
-SEEN_F = 8.0
-SEEN_S = 3e-3
-TAU_MARGIN = 4.0
+SEEN_F = 2.6
+SEEN_S = 1.7e-3
+TAU_MARGIN = 5.0
 _U = np.finfo(np.float64).eps / 2
 
 
