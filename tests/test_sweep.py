@@ -224,8 +224,9 @@ def test_cli_run_summary_export_and_refusals(reference, tmp_path, capsys):
     assert status == 2 and "not both" in err
 
 
-# A config whose run lasts several seconds, for killing part-way.
-LONG = dict(SMALL, name="long", repetitions=12, ks=[1, 2, 3], error=1e-9,
+# A config whose run lasts several seconds (well over the 2 s between commits), for killing
+# part-way.
+LONG = dict(SMALL, name="long", repetitions=36, ks=[1, 2, 3], error=1e-9,
             network={"generator": "random_geometric", "n": 30, "side": 6.0, "radius": 2.0})
 
 
@@ -313,3 +314,23 @@ def test_progress_bar_only_on_a_terminal():
         p.close()
         assert stream.getvalue() == ""
     assert format_duration(3725) == "1h 02m" and format_duration(75) == "1m 15s"
+
+
+def test_client_thread_settings_are_left_as_they_were(tmp_path):
+    """Serial runs (and the estimate, and the client's help while workers start) limit BLAS
+    and OpenMP to one thread only while they compute, not for good."""
+    import os
+
+    from threadpoolctl import threadpool_info
+
+    import sklearn.cluster  # noqa: F401  (its OpenMP runtime is loaded from the start)
+
+    before = {p["filepath"]: p["num_threads"] for p in threadpool_info()}
+    env = {v: os.environ.get(v) for v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
+    run_sweep(SMALL, tmp_path / "t.sqlite", executor="serial", quiet=True)
+    run_sweep(SMALL, tmp_path / "p.sqlite", executor="processes", workers=2, quiet=True)
+    after = {p["filepath"]: p["num_threads"] for p in threadpool_info()}
+    assert {f: after[f] for f in before} == before
+    assert {v: os.environ.get(v) for v in env} == env
+    assert read_results(tmp_path / "t.sqlite").drop(columns=["selection_seconds", "simulation_seconds"]).equals(
+        read_results(tmp_path / "p.sqlite").drop(columns=["selection_seconds", "simulation_seconds"]))

@@ -48,10 +48,27 @@ def _import_numerics():
             pass
 
 
+def _in_worker():
+    """True in a worker process (multiprocessing child or dask worker), False in the client."""
+    import multiprocessing as mp
+
+    if mp.parent_process() is not None:
+        return True
+    if "distributed" in sys.modules:
+        try:
+            sys.modules["distributed"].get_worker()
+            return True
+        except (ValueError, AttributeError):
+            return False
+    return False
+
+
 def limit_threads():
-    """Limit BLAS, OpenMP and numba to one thread in this process, for good (workers only)."""
+    """Limit BLAS, OpenMP and numba to one thread in this process, for good: in worker
+    processes only. The client process (serial runs, the estimate, help while workers start)
+    limits threads only for the duration, with :class:`_LimitedThreads`."""
     global _LIMITED
-    if _LIMITED:
+    if _LIMITED or not _in_worker():
         return
     for var in THREAD_VARS:
         os.environ[var] = "1"
@@ -126,13 +143,24 @@ def _call_in_worker(item):
     return _WORKER["fn"](_WORKER["shared"], item)
 
 
+def _worker_ready():
+    return True
+
+
 class ProcessExecutor:
-    """A pool of ``workers`` processes started with ``spawn`` (no inherited threads or state)."""
+    """A pool of ``workers`` processes started with ``spawn`` (no inherited threads or state).
+
+    Starting a worker costs about 3 s of imports (scipy, scikit-learn, numba) and kernel
+    loading; while no worker has started yet, this process computes tasks itself (from the end
+    of the list, with one thread), so a short sweep on few cores does not idle through the
+    start-up. ``help_while_starting=False`` turns that off.
+    """
 
     name = "processes"
 
-    def __init__(self, workers=None):
+    def __init__(self, workers=None, *, help_while_starting=True):
         self.workers = default_workers() if workers is None else int(workers)
+        self.help_while_starting = help_while_starting
         self._pool = None
 
     def __enter__(self):
@@ -170,6 +198,16 @@ class ProcessExecutor:
         window = 2 * self.workers
         running = {}
         try:
+            # A no-op per worker, queued first: the first to finish says a worker has started.
+            ready = [self._pool.submit(_worker_ready) for _ in range(self.workers)]
+            while pending and len(running) < window:
+                item = pending.popleft()
+                running[self._pool.submit(_call_in_worker, item)] = item
+            if self.help_while_starting and pending:
+                with _LimitedThreads():
+                    while pending and not should_stop() and not any(f.done() for f in ready):
+                        item = pending.pop()
+                        yield item, fn(shared, item)
             while (pending or running) and not should_stop():
                 while pending and len(running) < window:
                     item = pending.popleft()
