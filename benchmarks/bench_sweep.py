@@ -62,7 +62,7 @@ def main(quick=False):
         _run(warm, "serial", 1, d, "warm")
 
         reps = 1 if quick else 10  # the whole paper-quick preset: worker start-up amortised as in real use
-        rounds = 1 if quick else 2
+        rounds = 1 if quick else 3
         quick_cfg = preset("paper-quick")
         cfg = load_config(dict(quick_cfg, repetitions=reps, ks=[1, 2, 3] if quick else quick_cfg["ks"]))
         n_tasks = reps * len(cfg["ks"]) * len(cfg["methods"])
@@ -96,8 +96,8 @@ def main(quick=False):
             f"`paper-quick` cut to {reps} repetition{'s' if reps > 1 else ''} (k = {cfg['ks'][0]}.."
             f"{cfg['ks'][-1]}, six methods, euler and saturated): {n_tasks} tasks, "
             f"{2 * n_tasks} rows, each run from an empty database; wall times include starting "
-            f"the worker processes (about 3 s: imports of scipy, scikit-learn and numba, and "
-            f"loading the compiled kernels). Load average {load:.1f} at the start and "
+            f"the worker processes (about 3 s each, imports of scipy, scikit-learn and numba and loading "
+            f"the compiled kernels, during which the client computes tasks itself). Load average {load:.1f} at the start and "
             f"{load_end:.1f} at the end, on {os.cpu_count()} cores.",
             "",
             table(["executor", "workers", "wall", "tasks/s", "speed-up vs serial", "rows identical"], rows_t),
