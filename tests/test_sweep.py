@@ -189,7 +189,9 @@ def test_cli_run_summary_export_and_refusals(reference, tmp_path, capsys):
     # is in the table compared below.
     import re
     timed = int(re.search(r"over (\d+) timed tasks", err).group(1))
-    assert 1 <= timed <= 8
+    from leaderlab._sweep import _ESTIMATE_TASKS
+
+    assert 1 <= timed <= _ESTIMATE_TASKS - 1
     pd.testing.assert_frame_equal(comparable(read_results(db)), comparable(reference))
     info = read_run_info(db)
     assert info["finished"] and info["config"] == load_config(SMALL)

@@ -45,7 +45,7 @@ __all__ = ["run_sweep", "tasks_of", "run_task", "network_seed", "task_network"]
 _FLUSH_SECONDS = 2.0
 _FLUSH_ROWS = 500
 # The duration estimate times a few tasks, spread over the task list, for at most this long.
-_ESTIMATE_TASKS = 9
+_ESTIMATE_TASKS = 17  # the first is not timed (kernel loading); task costs vary 10x
 _ESTIMATE_SECONDS = 5.0
 
 
