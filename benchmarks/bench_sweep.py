@@ -35,6 +35,44 @@ def _run(cfg, executor, workers, directory, tag):
     return time.perf_counter() - t0, read_results(path)
 
 
+def _spin(seconds):
+    """Trivially parallel work: a compiled loop on 8 KB of data, no memory traffic, no I/O.
+    Returns its throughput (chunks per second) over ``seconds``."""
+    import numba
+
+    @numba.njit(fastmath=True)
+    def kernel(a, n):
+        s0 = s1 = s2 = s3 = 0.0
+        for _ in range(n):
+            for i in range(0, a.size, 4):
+                s0 += a[i] * a[i]
+                s1 += a[i + 1] * a[i + 1]
+                s2 += a[i + 2] * a[i + 2]
+                s3 += a[i + 3] * a[i + 3]
+        return s0 + s1 + s2 + s3
+
+    a = np.random.default_rng(0).random(1024)
+    kernel(a, 1)
+    t0, n = time.perf_counter(), 0
+    while time.perf_counter() - t0 < seconds:
+        kernel(a, 20000)
+        n += 1
+    return n / (time.perf_counter() - t0)
+
+
+def _ceiling(seconds=8.0):
+    """What this machine's cores give when both are busy: the summed throughput of 2 processes
+    running :func:`_spin` against 1 process alone, measured back to back."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(1) as p:
+        one = p.map(_spin, [seconds])[0]
+    with ctx.Pool(2) as p:
+        two = sum(p.map(_spin, [seconds, seconds]))
+    return two / one
+
+
 def _task_seconds(df):
     per_task = df.groupby(["repetition", "k", "method"]).agg(
         sel=("selection_seconds", "first"), sim=("simulation_seconds", "sum"))
@@ -69,8 +107,9 @@ def main(quick=False):
         # This machine's speed drifts by tens of percent over minutes (a shared VM), so the
         # executors alternate, serial first, and each 2-worker run is compared with the serial
         # run just before it; the headline is the ratio of the medians.
-        serial_t, proc_t, pairs, frames = [], [], [], []
+        serial_t, proc_t, pairs, frames, ceilings = [], [], [], [], []
         for r in range(rounds):
+            ceilings.append(_ceiling(3.0 if quick else 8.0))
             t1, df1 = _run(cfg, "serial", 1, d, f"serial{r}")
             t2, df2 = _run(cfg, "processes", 2, d, f"processes{r}")
             serial_t.append(t1)
@@ -104,6 +143,10 @@ def main(quick=False):
             "",
             f"**2 workers against 1: {speedup:.2f}x** (median serial {fmt_s(t1)} over median "
             f"2-worker {fmt_s(t2)}; per round: {', '.join(f'{p:.2f}x' for p in pairs)}). "
+            f"This machine's own ceiling, measured before each round: 2 processes of a trivially "
+            f"parallel compiled loop (no memory traffic, no I/O) against 1 give "
+            f"{', '.join(f'{c:.2f}x' for c in ceilings)} (median {np.median(ceilings):.2f}x), so the "
+            f"sweep reaches {speedup / np.median(ceilings):.0%} of what the two cores give. "
             f"Full `paper-quick` (540 tasks): about {fmt_s(540 * t1 / n_tasks)} with 1 worker and "
             f"{fmt_s(540 * t2 / n_tasks)} with 2.",
             "",

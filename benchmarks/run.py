@@ -34,6 +34,7 @@ def main(argv=None):
         print(f"== {area}", flush=True)
         spec = importlib.util.spec_from_file_location(f.stem, f)
         mod = importlib.util.module_from_spec(spec)
+        sys.modules[f.stem] = mod  # so that worker processes can unpickle its functions
         spec.loader.exec_module(mod)
         section = mod.main(quick=args.quick)
         text = section + f"\n\n<details><summary>Machine for this section</summary>\n\n{machine()}\n\n</details>\n"
