@@ -163,7 +163,8 @@ def main(quick=False):
         paper = preset("paper")
         ks = [1, 45, 90] if quick else [1, 5, 10, 20, 30, 45, 60, 75, 90]
         sample_cfg = load_config(dict(paper, repetitions=1, ks=ks))
-        ts, dfs = _run(sample_cfg, "processes", 2, d, "paper-sample")
+        # Serial, in this warm process: no worker start-up or first-task kernel loading in the sample.
+        ts, dfs = _run(sample_cfg, "serial", 1, d, "paper-sample")
         per = _task_seconds(dfs)
         all_k = np.arange(1, 91)
         rows, total = [], 0.0
@@ -177,7 +178,7 @@ def main(quick=False):
         lines += [
             f"`paper` preset ({paper['repetitions']} repetitions x 90 k x 6 methods = 54,000 tasks, "
             f"108,000 rows): compute time measured on one repetition at k = {', '.join(map(str, ks))} "
-            f"({fmt_s(ts)} wall with 2 workers), interpolated linearly in k.",
+            f"({fmt_s(ts)} wall, serial), interpolated linearly in k.",
             "",
             table(["method", "seconds per task at the sampled k", "estimated total (1 core)"], rows),
             "",
