@@ -73,6 +73,48 @@ def _ceiling(seconds=8.0):
     return two / one
 
 
+def _interleaved(cfg, block=30):
+    """2 workers against 1 at steady state, robust to the machine's drift: the tasks in blocks,
+    each block computed twice back to back, serially in this process and by a warm pool of 2
+    worker processes; returns (serial seconds, pool seconds, number of blocks)."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    from leaderlab._executors import _LimitedThreads, _call_in_worker, _init_worker
+    from leaderlab._sweep import run_task, tasks_of
+
+    tasks = tasks_of(cfg)
+    blocks = [tasks[i:i + block] for i in range(0, len(tasks), block)]
+    t_serial = t_pool = 0.0
+    with cf.ProcessPoolExecutor(2, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+                                initargs=(run_task, cfg)) as pool, _LimitedThreads():
+        list(pool.map(_call_in_worker, tasks[:4]))   # start and warm both workers
+        run_task(cfg, tasks[0])
+        for b in blocks:
+            t0 = time.perf_counter()
+            for item in b:
+                run_task(cfg, item)
+            t1 = time.perf_counter()
+            list(pool.map(_call_in_worker, b))
+            t2 = time.perf_counter()
+            t_serial += t1 - t0
+            t_pool += t2 - t1
+    return t_serial, t_pool, len(blocks)
+
+
+def _interleaved_ceiling(windows=10, seconds=2.0):
+    """The machine's own ceiling, alternating 1 and 2 processes of :func:`_spin` in short windows."""
+    import multiprocessing as mp
+
+    one = two = 0.0
+    with mp.get_context("spawn").Pool(2) as p:
+        p.map(_spin, [0.1, 0.1])
+        for _ in range(windows):
+            one += p.apply(_spin, (seconds,))
+            two += sum(p.map(_spin, [seconds, seconds], chunksize=1))
+    return two / one
+
+
 def _task_seconds(df):
     per_task = df.groupby(["repetition", "k", "method"]).agg(
         sel=("selection_seconds", "first"), sim=("simulation_seconds", "sum"))
@@ -117,6 +159,8 @@ def main(quick=False):
             pairs.append(t1 / t2)
             frames += [df1, df2]
         t1w, df1w = _run(cfg, "processes", 1, d, "processes-1")
+        i_serial, i_pool, n_blocks = _interleaved(cfg, block=10 if quick else 60)
+        i_ceiling = _interleaved_ceiling(3 if quick else 10)
         cols = [c for c in frames[0].columns if c not in ("selection_seconds", "simulation_seconds")]
         identical = all(f[cols].equals(frames[0][cols]) for f in frames[1:] + [df1w])
         t1, t2 = float(np.median(serial_t)), float(np.median(proc_t))
@@ -147,6 +191,11 @@ def main(quick=False):
             f"parallel compiled loop (no memory traffic, no I/O) against 1 give "
             f"{', '.join(f'{c:.2f}x' for c in ceilings)} (median {np.median(ceilings):.2f}x), so the "
             f"sweep reaches {speedup / np.median(ceilings):.0%} of what the two cores give. "
+            f"The machine's speed drifts by tens of percent within minutes, so the same tasks were "
+            f"also timed in {n_blocks} interleaved blocks, each computed serially and then by a "
+            f"warm pool of 2 workers, back to back: **{i_serial / i_pool:.2f}x at steady state** "
+            f"({fmt_s(i_serial)} against {fmt_s(i_pool)}); the ceiling timed the same way "
+            f"(alternating 2 s windows of 1 and 2 processes): {i_ceiling:.2f}x. "
             f"Full `paper-quick` (540 tasks): about {fmt_s(540 * t1 / n_tasks)} with 1 worker and "
             f"{fmt_s(540 * t2 / n_tasks)} with 2.",
             "",
