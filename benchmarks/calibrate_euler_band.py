@@ -39,7 +39,7 @@ def _one(case):
 
     import leaderlab as ll
     from leaderlab import _euler_model as em
-    from leaderlab._simulate import Problem, _grounded_rows
+    from leaderlab._simulate import build_problem
 
     u = np.finfo(float).eps / 2
     n, dt, error = case["n"], case["dt"], case["error"]
@@ -57,14 +57,8 @@ def _one(case):
     x0 = np.array(net.positions)
     xs = ll.limit_state(net, leaders, x0)
     lam, vec = la.eigh(net.laplacian.toarray()[np.ix_(fol, fol)], driver="evd")
-    ip, ix, da = _grounded_rows(net, leaders)
-    pr = Problem(net=net, n=n, d=2, leaders=leaders, followers=fol, x0=x0, target=xs,
-                 limit_full=None, indptr=ip, indices=ix, data=da, error=error, dt=dt,
-                 max_steps=300_000, criterion="per_axis", record_every=None)
-    delta = em.refined_limit_offset(pr, lam, vec)
-    c = vec.T @ ((x0[fol] - xs) - delta)
-    g = vec.T @ delta
-    mu = 1 - dt * lam
+    pr = build_problem(net, leaders, x0, error=error, dt=dt, max_steps=300_000)
+    mu, _, c, g = em.modal_model(pr, lam, vec)
     xscale = max(np.abs(x0).max(), np.abs(xs).max())
     dev = 0.0
     for q, st in ((s - 1, prev), (s, loop.final_state)):

@@ -121,9 +121,8 @@ def test_euler_band_covers_loop_rounding():
     import scipy.linalg as la
 
     from leaderlab import _euler_model as em
-    from leaderlab._simulate import Problem, _grounded_rows
+    from leaderlab._simulate import build_problem
 
-    u = np.finfo(float).eps / 2
     worst, inside = 0.0, 0
     for seed in range(60):
         if seed % 2 == 0:   # the paper's setting
@@ -151,14 +150,8 @@ def test_euler_band_covers_loop_rounding():
         if band is None:
             continue
         inside += 1
-        ip, ix, da = _grounded_rows(net, leaders)
-        pr = Problem(net=net, n=n, d=2, leaders=leaders, followers=fol, x0=x0, target=xs,
-                     limit_full=None, indptr=ip, indices=ix, data=da, error=error,
-                     dt=dt, max_steps=300_000, criterion="per_axis", record_every=None)
-        delta = em.refined_limit_offset(pr, lam, vec)
-        c = vec.T @ ((x0[fol] - xs) - delta)
-        g = vec.T @ delta
-        mu = 1 - dt * lam
+        pr = build_problem(net, leaders, x0, error=error, dt=dt, max_steps=300_000)
+        mu, _, c, g = em.modal_model(pr, lam, vec)
         for q, st in ((s - 1, prev), (s, loop.final_state)):
             # The criterion's value (largest per-axis norm), as the stopping rule sees it.
             measured = np.sqrt(((st[fol] - xs) ** 2).sum(0)).max()

@@ -124,6 +124,13 @@ def test_limit_state_matches_dense_solve_and_is_a_fixed_point():
     full = x.copy()
     full[f] = xf
     np.testing.assert_allclose((lap @ full)[f], 0, atol=1e-9)
+    # Above the cached dense Laplacian (n > 400) but a dense factorisation of L_FF.
+    mid = ll.random_geometric_network(600, side=25.0, seed=2)
+    lead = [0, 300, 599]
+    fm = np.setdiff1d(np.arange(600), lead)
+    lm = mid.laplacian.toarray()
+    truth = -np.linalg.solve(lm[np.ix_(fm, fm)], lm[np.ix_(fm, lead)] @ mid.positions[lead])
+    np.testing.assert_allclose(ll.limit_state(mid, lead, mid.positions), truth, rtol=1e-10, atol=1e-11)
     # Large-network path (sparse LU) agrees with the dense one.
     big = ll.random_geometric_network(2500, side=50.0, seed=1)
     lead = np.arange(0, 2500, 100)

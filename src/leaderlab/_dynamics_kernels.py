@@ -43,6 +43,27 @@ def _criterion(sq, error, use_norm):
     return True
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _criterion2(sq0, sq1, error, use_norm):
+    # :func:`_criterion` on two axes held in registers: not above the threshold on either.
+    if use_norm:
+        return np.sqrt(sq0 + sq1) <= error
+    return not (np.sqrt(sq0) > error) and not (np.sqrt(sq1) > error)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _row_sums(p, e, cols, w, cur, s0, s1):
+    """Add the terms ``p..e-1`` of one row to ``(s0, s1)``, in order."""
+    one = np.uint64(1)
+    while p < e:
+        o = cols[p]
+        c = w[p]
+        s0 += c * cur[o]
+        s1 += c * cur[o + one]
+        p += one
+    return s0, s1
+
+
 @numba.njit(cache=True, nogil=True)
 def _follower_rows(indptr, indices, data, followers, d):
     """The followers' rows of the CSR Laplacian, compacted (row ``r`` is follower ``r``), with
@@ -161,35 +182,11 @@ def _planar_sums(order, lo, hi, common, cols, w, cur, sa, sb):
             pb += one
             pc += one
             pd += one
-        # The rows' tails, each in order (independent chains the CPU overlaps).
-        e = hi[r]
-        while pa < e:
-            o = cols[pa]
-            c = w[pa]
-            a0 += c * cur[o]
-            a1 += c * cur[o + one]
-            pa += one
-        e = hi[r + 1]
-        while pb < e:
-            o = cols[pb]
-            c = w[pb]
-            b0 += c * cur[o]
-            b1 += c * cur[o + one]
-            pb += one
-        e = hi[r + 2]
-        while pc < e:
-            o = cols[pc]
-            c = w[pc]
-            c0 += c * cur[o]
-            c1 += c * cur[o + one]
-            pc += one
-        e = hi[r + 3]
-        while pd < e:
-            o = cols[pd]
-            c = w[pd]
-            d0 += c * cur[o]
-            d1 += c * cur[o + one]
-            pd += one
+        # The rows' tails, each in order.
+        a0, a1 = _row_sums(pa, hi[r], cols, w, cur, a0, a1)
+        b0, b1 = _row_sums(pb, hi[r + 1], cols, w, cur, b0, b1)
+        c0, c1 = _row_sums(pc, hi[r + 2], cols, w, cur, c0, c1)
+        d0, d1 = _row_sums(pd, hi[r + 3], cols, w, cur, d0, d1)
         q = order[r]
         sa[q] = a0
         sb[q] = a1
@@ -203,16 +200,7 @@ def _planar_sums(order, lo, hi, common, cols, w, cur, sa, sb):
         sa[q] = d0
         sb[q] = d1
     for r in range(ngroup, nf):
-        a0 = 0.0
-        a1 = 0.0
-        p = lo[r]
-        e = hi[r]
-        while p < e:
-            o = cols[p]
-            c = w[p]
-            a0 += c * cur[o]
-            a1 += c * cur[o + one]
-            p += one
+        a0, a1 = _row_sums(lo[r], hi[r], cols, w, cur, 0.0, 0.0)
         q = order[r]
         sa[q] = a0
         sb[q] = a1
@@ -259,11 +247,7 @@ def _planar_linear_steps(ws, x, buf, tgt, dt, error, use_norm, n_steps, cap_mode
         nxt = tmp
         odd = not odd
         steps += 1
-        if use_norm:
-            met = np.sqrt(sq0 + sq1) <= error
-        else:
-            # As _criterion: not above the threshold on either axis.
-            met = not (np.sqrt(sq0) > error) and not (np.sqrt(sq1) > error)
+        met = _criterion2(sq0, sq1, error, use_norm)
         if met and stop_on_criterion:
             break
     return steps, met, max_speed2, odd
@@ -490,10 +474,7 @@ def _unicycle_steps(ws, followers, p, buf, theta, cth, sth, wheels, tgt, dt, err
         nxt = tmp
         odd = not odd
         steps += 1
-        if use_norm:
-            met = np.sqrt(sq0 + sq1) <= error
-        else:
-            met = not (np.sqrt(sq0) > error) and not (np.sqrt(sq1) > error)
+        met = _criterion2(sq0, sq1, error, use_norm)
         if met:
             break
     return steps, met, max_v2, max_w, odd

@@ -77,23 +77,24 @@ def run(problem, *, seed=None, validate_only=False, method="auto"):
     nf = problem.followers.size
     dt = problem.dt
     dense = problem.l_ff_dense if nf <= CLOSED_FORM_MAX else None
-    # Gershgorin: |lambda| <= max row sum of |L_FF|, enough to skip the eigensolve for stability.
-    lam_max_bound = float(np.max(np.abs(dense if dense is not None else problem.l_ff).sum(axis=1)))
     info = {}
     closed = None
-    if method != "loop" and nf <= CLOSED_FORM_MAX:
+    if method != "loop" and dense is not None:
         # The divide-and-conquer driver: 1.5x faster than the default at n = 100.
         lam, vec = la.eigh(dense, check_finite=False, driver="evd")
         rate = float(lam[0])
         if dt * lam[-1] >= 2.0:
             return _unstable(problem, rate, float(lam[-1]), params)
         if problem.record_every is None:
-            closed = _closed_form(problem, dense, lam, vec)
+            closed = _closed_form(problem, lam, vec)
             info.update(closed["info"])
     else:
         from ._convergence_rate import convergence_rate
 
         rate = convergence_rate(problem.net, problem.leaders)
+        # Gershgorin: |lambda| <= max row sum of |L_FF|, enough to skip the eigensolve for
+        # stability.
+        lam_max_bound = float(np.max(np.abs(dense if dense is not None else problem.l_ff).sum(axis=1)))
         if dt * lam_max_bound >= 2.0:
             lam_max = (float(la.eigh(dense, eigvals_only=True, subset_by_index=[nf - 1, nf - 1])[0])
                        if dense is not None else _lambda_max_sparse(problem.l_ff))
@@ -186,13 +187,21 @@ def band_halfwidth(lam, dt, xscale, error):
     return _U * xscale * TAU_MARGIN * min(SEEN_F * f, SEEN_S * stag)
 
 
-def _closed_form(problem, dense, lam, vec):
-    dt, error = problem.dt, problem.error
-    mu = 1.0 - dt * lam
+def modal_model(problem, lam, vec):
+    """The closed form's model of the float loop: ``(mu, delta, c, g)``, its error after ``s``
+    steps being ``g + diag(mu^s) c`` in the eigenbasis, with ``delta`` the computed limit's
+    rounding (:func:`refined_limit_offset`), ``c`` the initial error about the refined limit and
+    ``g = V^T delta``."""
+    mu = 1.0 - problem.dt * lam
     delta = refined_limit_offset(problem, lam, vec)
-    e0 = (problem.x0[problem.followers] - problem.target) - delta
-    c = vec.T @ e0                      # modal coefficients about the refined limit
-    g = vec.T @ delta                   # the limit's rounding, in the same basis
+    c = vec.T @ ((problem.x0[problem.followers] - problem.target) - delta)
+    g = vec.T @ delta
+    return mu, delta, c, g
+
+
+def _closed_form(problem, lam, vec):
+    dt, error = problem.dt, problem.error
+    mu, delta, c, g = modal_model(problem, lam, vec)
     c2 = c * c
     with np.errstate(divide="ignore"):
         log_mu2 = 2.0 * np.log(np.abs(mu))
@@ -281,13 +290,9 @@ def _worst_rounding(problem, mu, xscale):
     decay by at most ``max|mu|`` per step, so their sum is at most ``||rho|| / (1 - max|mu|)``.
     Infinite when the premise fails.
     """
-    data, indptr = problem.data, problem.indptr
     f = problem.followers
-    diag = np.zeros(f.size)
-    for r, i in enumerate(f):
-        row = slice(indptr[i], indptr[i + 1])
-        diag[r] = float(np.sum(data[row][data[row] > 0]))
-    m = (indptr[f + 1] - indptr[f]).astype(float)
+    diag = problem.net.laplacian.diagonal()[f]
+    m = (problem.indptr[f + 1] - problem.indptr[f]).astype(float)
     a = float(np.max(np.abs(mu)))
     if problem.dt * diag.max() > 1.0 or a >= 1.0:
         return np.inf

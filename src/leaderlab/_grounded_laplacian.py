@@ -141,12 +141,8 @@ def limit_state(net, leaders, x):
     grounded = ~free
     if grounded.any():
         g = followers[grounded]
-        if net.n <= SMALL_DENSE:
-            a = _dense_laplacian(net)[np.ix_(g, g)]
-            out[grounded] = la.cho_solve(la.cho_factor(a, check_finite=False), rhs[grounded],
-                                         check_finite=False)
-        else:
-            out[grounded] = _spd_solve(net.laplacian[g][:, g], rhs[grounded])
+        a = _dense_laplacian(net)[np.ix_(g, g)] if net.n <= SMALL_DENSE else net.laplacian[g][:, g]
+        out[grounded] = _spd_solve(a, rhs[grounded])
     if free.any():
         w_ff = net.weights[followers[free]][:, followers[free]]
         _, labels = connected_components(w_ff, directed=False)
@@ -170,7 +166,9 @@ def _dense_laplacian(net):
 
 
 def _spd_solve(a, b):
-    """Solve ``a y = b`` for a symmetric positive definite sparse ``a``."""
+    """Solve ``a y = b`` for a symmetric positive definite ``a`` (sparse, or a dense array)."""
+    if isinstance(a, np.ndarray):
+        return la.cho_solve(la.cho_factor(a, check_finite=False), b, check_finite=False)
     if a.shape[0] <= DENSE_MAX:
         return la.cho_solve(la.cho_factor(a.toarray()), b)
     lu = spla.splu(sp.csc_array(a), permc_spec="MMD_AT_PLUS_A")

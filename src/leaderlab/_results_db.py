@@ -116,8 +116,7 @@ def _connect(path, *, create):
             # Read-write where allowed (nothing is written): the last connection to close then
             # checkpoints the WAL and removes the -wal and -shm files, which a read-only one
             # cannot do; read-only on a read-only file or directory.
-            writable = os.access(path, os.W_OK) and os.access(path.parent if str(path.parent) else ".", os.W_OK)
-            mode = "rw" if writable else "ro"
+            mode = "rw" if os.access(path, os.W_OK) and os.access(path.parent, os.W_OK) else "ro"
             # as_uri percent-encodes the path ("?" or "#" in a name would end it otherwise).
             conn = sqlite3.connect(f"{path.resolve().as_uri()}?mode={mode}", uri=True, timeout=30.0)
         conn.execute("PRAGMA busy_timeout = 30000")

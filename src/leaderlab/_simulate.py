@@ -197,6 +197,22 @@ class Problem:
         return np.max(a, axis=-1)
 
 
+def build_problem(net, leaders, x0, *, error, dt, max_steps, criterion="per_axis",
+                  record_every=None):
+    """The :class:`Problem` of a run from validated inputs (``leaders`` sorted, ``x0`` the full
+    (n, d) C-order initial state); also for studies of the models' internals."""
+    followers = followers_of(net.n, leaders)
+    target = np.ascontiguousarray(limit_state(net, leaders, x0))
+    limit_full = x0.copy()
+    limit_full[followers] = target
+    indptr, indices, data = _grounded_rows(net, leaders)
+    return Problem(
+        net=net, n=net.n, d=x0.shape[1], leaders=leaders, followers=followers, x0=x0,
+        target=target, limit_full=limit_full, indptr=indptr, indices=indices, data=data,
+        error=error, dt=dt, max_steps=max_steps, criterion=criterion, record_every=record_every,
+    )
+
+
 @functools.lru_cache(maxsize=None)
 def _model_options(runner):
     return [p for p in inspect.signature(runner).parameters
@@ -344,18 +360,9 @@ def simulate(net, leaders, *, model="euler", error=5e-10, dt=1e-3, max_steps=2_0
     max_steps = check_positive_int(max_steps, "max_steps", minimum=0)
     if record_every is not None:
         record_every = check_positive_int(record_every, "record_every")
-    x0 = _initial_state(net, initial)
-    followers = followers_of(net.n, leaders)
-    target = np.ascontiguousarray(limit_state(net, leaders, x0))
-    limit_full = x0.copy()
-    limit_full[followers] = target
-    indptr, indices, data = _grounded_rows(net, leaders)
-    problem = Problem(
-        net=net, n=net.n, d=x0.shape[1], leaders=leaders, followers=followers, x0=x0, target=target,
-        limit_full=limit_full, indptr=indptr, indices=indices, data=data,
-        error=error, dt=dt,
-        max_steps=max_steps, criterion=criterion, record_every=record_every,
-    )
+    problem = build_problem(net, leaders, _initial_state(net, initial), error=error, dt=dt,
+                            max_steps=max_steps, criterion=criterion, record_every=record_every)
+    followers, x0, limit_full = problem.followers, problem.x0, problem.limit_full
     params = {"error": error, "dt": dt, "max_steps": max_steps, "criterion": criterion,
               "record_every": record_every, "seed": seed if _plain_seed(seed) else repr(seed)}
     leaderless = _leaderless(net, leaders, followers)
