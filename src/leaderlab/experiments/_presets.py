@@ -18,7 +18,7 @@
   (for ``reproduce --quick``); its rows are those of ``paper-formations``.
 - ``beyond-paper-motion``: leaders that move (5 cm/s, one direction) and followers with
   inertia (the double integrator at ``k_d = 8``, an acceleration bound), k = 1..9, 30
-  repetitions, the six methods, both readings and ``lag_greedy`` (issue 22).
+  repetitions, the six methods, both readings and ``lag_greedy``.
 - ``beyond-paper-motion-quick``: the same with k = 1, 3, 5, 7, 9 and 2 repetitions.
 - ``tiny``: a smoke test that runs in seconds.
 """

@@ -610,7 +610,7 @@ def _picks(net, k, opts, *, seconds_out=None, certify=True):
 @register_method(
     "fast_greedy",
     description="greedy on the rate at scale: filter, Rayleigh-Ritz screen and LOBPCG race per step; rate certified",
-    source="issue #26 (beyond the paper): the ascending greedy for sparse networks of millions",
+    source="beyond the paper: the ascending greedy for sparse networks of millions",
     complexity="O(k (screen + race steps) m) for m edges, AMG-linear", max_n=None,
     options={name: OPTIONS[name] for name in OPTIONS if name != "start"})
 def fast_greedy_leaders(net, k, *, rng, screen=128, candidates=32, rtol=DEFAULT_RTOL, dense_max=400,
