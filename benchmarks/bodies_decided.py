@@ -1,4 +1,4 @@
-"""How many networks the paired rules need to decide the bodies' cells (issue 21, item 1).
+"""How many networks the paired rules need to decide the bodies' cells.
 
 From a results database of `paper-bodies` (or any run with models of bodies), claims 1 to 3 are
 checked by the report's engine (`report._bodies.bodies_claims`, each model of bodies in turn and

@@ -192,3 +192,34 @@ def test_feasible_rate_against_the_paper_methods_by_paired_ratios():
     feas = {(k, m): (a, f, t) for k, m, a, f, t, _ in feasibility_table(df)}
     N = n_networks
     assert feas[(1, "feasible_rate")] == (N, N, N) and feas[(1, "kmeans")] == (N, 0, N)
+
+
+def test_each_models_reading_and_the_networks_that_would_decide_it(tmp_path):
+    from leaderlab.report._bodies import body_roles
+
+    # Pushing bodies with k-means and greedy alike (claim 1 cannot be decided by 12 networks);
+    # with avoidance the points' ranking.
+    push = {"random": 50.0, "max_degree": 80.0, "average_degree": 51.0, "kmeans": 45.0, "greedy": 45.5}
+    avoid = {"random": 80.0, "max_degree": 120.0, "average_degree": 81.0, "kmeans": 60.0, "greedy": 82.0}
+    df = _with_avoidance(push, avoid)
+    write_report(df, tmp_path, run_info={"config": {}}, network=False)
+    md = (tmp_path / "report.md").read_text()
+    rows = [line for line in md.splitlines() if line.startswith("| 1 | `") or line.startswith("| 2 | `")
+            or line.startswith("| 3 | `")]
+    # One row per claim and model (saturated points, physical, physical_avoid), each the part's
+    # own sentence and power note.
+    assert len(rows) == 9
+    models = {"saturated": None, "physical": None, "physical_avoid": body_roles(df)[1]}
+    undecided = 0
+    for model, role in models.items():
+        claims = {n: (p if model == "saturated" else b) for n, _, p, b in bodies_claims(df, body=role)}
+        for n, c in claims.items():
+            (part,) = [p for p in c.parts if p.status != "not evaluable"]
+            (row,) = [r for r in rows if r.startswith(f"| {n} | `{model}` |")]
+            assert f"| {part.status} | {part.sentence} |" in row
+            if part.status == "undecided":
+                undecided += 1
+                assert part.power and part.power in row and "networks would decide" in part.power
+            else:
+                assert row.endswith("| (decided at every k) |")
+    assert undecided >= 1

@@ -187,6 +187,7 @@ def bodies_blocks(results, figures, *, roles=None, claims=None):
         f"second) within the step budget. A body run's time below is its {time}; one that met "
         f"Definition 1 first keeps that time, one with neither counts as not converged.")))
     rows = []
+    readings = []
     said = []
     others = body_roles(results, roles)[1:]
     other_claims = {r.model: {n: bc for n, _, _, bc in bodies_claims(results, roles=roles, body=r)}
@@ -202,6 +203,12 @@ def bodies_blocks(results, figures, *, roles=None, claims=None):
                     f"the same with `{r.model}`" if oc.status == bc.status else
                     f"`{r.model}`: {oc.status} (depends on how hard a stalled robot pushes)")
         rows.append(row + [verdict])
+        for who, c in [(points.model if points else "-", pc), (body.model, bc)] + [
+                (r.model, other_claims[r.model].get(n)) for r in others]:
+            for part in getattr(c, "parts", ()):
+                if part.status != "not evaluable":
+                    readings.append([str(n), f"`{who}`", part.status, part.sentence,
+                                     part.power or "(decided at every k)"])
         said.append(f"claim {n} {bc.status if bc else 'is not evaluable'}"
                     + "".join(f", with `{r.model}` {other_claims[r.model][n].status}" for r in others
                               if other_claims[r.model].get(n) is not None)
@@ -216,6 +223,13 @@ def bodies_blocks(results, figures, *, roles=None, claims=None):
     B.append(("table", ["#", "claim", f"points ({points.spec if points else '-'})",
                         f"bodies ({body.model}, {time})"] + [f"bodies ({r.model}, {time})" for r in others]
               + ["verdict"], rows))
+    if readings:
+        B.append(("p", "Where each model's verdict comes from, and how many networks would decide the cells "
+                       "left undecided (the observed effects and spreads taken as true, 80% power at the "
+                       "band's level; `networks_needed`): a claim undecided here is one these networks "
+                       "cannot settle, not one shown false."))
+        B.append(("table", ["#", "model", "status", "the 95% band, by k", "networks that would decide the rest"],
+                  readings))
     feas = feasibility_table(results, roles)
     if feas:
         B.append(("h", 3, "Which leader sets fit the bodies"))
