@@ -57,6 +57,14 @@ def register(sub):
     p.add_argument("--v-max", type=float, default=None,
                    help=f"saturated: speed cap, m/s, or inf for none (default {SPEED_LIMIT:g})")
     p.add_argument("--cap", choices=["norm", "per_axis"], default=None, help="saturated: how the cap applies")
+    links = p.add_argument_group("changing links (euler, saturated): the network follows the positions")
+    links.add_argument("--radius", type=float, default=None,
+                       help="link range, m: links recomputed from the positions (default: the network stays fixed)")
+    links.add_argument("--hysteresis", type=float, default=None,
+                       help="a link breaks only beyond radius + hysteresis, m (default 0)")
+    links.add_argument("--relink-every", type=integer, default=None, help="steps between relinks (default 1)")
+    links.add_argument("--link-seed", type=integer, default=None,
+                       help="key of the weights of pairs the network does not link (default: a digest of the network)")
     p.add_argument(
         "--option", action="append", default=[], metavar="KEY=VALUE",
         help="model option, repeatable (the model's OPTIONS; e.g. wheel_accel=20, arena=[0,0,10,10], "
@@ -86,6 +94,13 @@ def _simulate(args):
             options["v_max"] = args.v_max
         if args.cap is not None:
             options["cap"] = args.cap
+    for name in ("radius", "hysteresis", "relink_every", "link_seed"):
+        value = getattr(args, name)
+        if value is not None:
+            if name not in (model_options(args.model) or {}):
+                raise LeaderlabError(f"--{name.replace('_', '-')} applies to the models with changing links "
+                                     f"(euler, saturated), not {args.model!r}")
+            options[name] = value
     options = check_model_options(args.model, options)  # before the network is read
 
     if args.plot:

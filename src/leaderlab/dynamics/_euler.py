@@ -35,14 +35,16 @@ import scipy.linalg as la
 from .._declare import DIVERGED, Options
 from ..spectral._convergence_rate import convergence_rate
 from ._kernels._linear import CAP_NONE
+from ._links import LINK_OBSERVABLES, LINK_OPTIONS, link_params, run_moving, with_unmeasured
 from ._stepping import LinearSteps, outcome, run_linear
 
 __all__ = ["run", "plan", "OPTIONS", "CLOSED_FORM_MAX", "band_halfwidth", "OBSERVABLES"]
 
 #: The model's options (see :func:`run`).
-OPTIONS = {"method": [Options(("auto", "closed-form", "loop"))]}
-#: What the model measures beyond every result's core: nothing.
-OBSERVABLES = ()
+OPTIONS = {"method": [Options(("auto", "closed-form", "loop"))], **LINK_OPTIONS}
+#: What the model measures beyond every result's core: with changing links, the links'
+#: (:mod:`._links`; None with fixed links).
+OBSERVABLES = LINK_OBSERVABLES
 
 # Above this many followers the O(nf^3) eigendecomposition costs more than stepping.
 CLOSED_FORM_MAX = 2000
@@ -63,7 +65,8 @@ TAU_MARGIN = 5.0
 _U = np.finfo(np.float64).eps / 2
 
 
-def run(problem, *, seed=None, validate_only=False, method="auto"):
+def run(problem, *, seed=None, validate_only=False, method="auto", radius=None, hysteresis=0.0,
+        relink_every=1, link_seed=None):
     """Run the ``euler`` model (see the module docstring).
 
     Parameters
@@ -73,11 +76,17 @@ def run(problem, *, seed=None, validate_only=False, method="auto"):
         ``CLOSED_FORM_MAX`` and no trajectory is asked for; else the compiled loop.
         "loop" always steps. "closed-form" never falls back (its count may then differ
         from the loop's by a step near the threshold; for studies of that effect).
+    radius, hysteresis, relink_every, link_seed
+        Changing links (:mod:`leaderlab.dynamics._links`): ``radius`` (m) None keeps the
+        network fixed; given, links follow the positions, relinked every ``relink_every``
+        steps, breaking beyond ``radius + hysteresis``; ``link_seed`` keys the weights of
+        pairs the initial network does not link.
     """
-    params = _params(method)
+    links = link_params(radius, hysteresis, relink_every, link_seed)
+    params = {**_params(method), **links}
     if validate_only:
         return params
-    out = plan(problem, seed=seed, method=method)
+    out = plan(problem, seed=seed, method=method, **links)
     return run_linear(problem, out) if isinstance(out, LinearSteps) else out
 
 
@@ -85,10 +94,25 @@ def _params(method):
     return {"method": method}
 
 
-def plan(problem, *, seed=None, method="auto"):
+def plan(problem, *, seed=None, method="auto", radius=None, hysteresis=0.0, relink_every=1,
+         link_seed=None):
     """What :func:`run` computes, except that when the compiled loop must count the steps, a
     :class:`LinearSteps` request is returned for the caller to step."""
-    params = _params(method)
+    links = link_params(radius, hysteresis, relink_every, link_seed)
+    if radius is None:
+        return with_unmeasured(_plan(problem, method=method, links=links))
+
+    def static():
+        out = _plan(problem, method=method, links=links)
+        return run_linear(problem, out) if isinstance(out, LinearSteps) else out
+
+    out = run_moving(problem, static=static, mode=CAP_NONE, v_max=np.inf, check_stability=True, **links)
+    out["params"] = {**_params(method), **links}
+    return out
+
+
+def _plan(problem, *, method, links):
+    params = {**_params(method), **links}
     nf = problem.followers.size
     dt = problem.dt
     dense = problem.l_ff_dense if nf <= CLOSED_FORM_MAX else None

@@ -28,12 +28,14 @@ from .._declare import Interval, Options
 from .._paper import SPEED_LIMIT
 from ..spectral._convergence_rate import convergence_rate
 from ._kernels._linear import CAP_NONE, CAP_NORM, CAP_PER_AXIS
+from ._links import LINK_OBSERVABLES, LINK_OPTIONS, link_params, run_moving, with_unmeasured
 from ._stepping import LinearSteps, outcome, run_linear
 
 __all__ = ["run", "plan", "OPTIONS", "V_MAX", "OBSERVABLES"]
 
-#: What the model measures beyond every result's core: nothing.
-OBSERVABLES = ()
+#: What the model measures beyond every result's core: with changing links, the links'
+#: (:mod:`._links`; None with fixed links).
+OBSERVABLES = LINK_OBSERVABLES
 
 #: The paper's speed limit, m/s (15.4 cm/s, the e-puck2's top speed).
 V_MAX = SPEED_LIMIT
@@ -44,6 +46,7 @@ _CAPS = {"norm": CAP_NORM, "per_axis": CAP_PER_AXIS}
 OPTIONS = {
     "v_max": [Interval(float, 0, math.inf, closed="right", inf=True)],
     "cap": [Options(_CAPS)],
+    **LINK_OPTIONS,
 }
 
 
@@ -51,7 +54,8 @@ def _params(v_max, cap):
     return {"v_max": float(v_max), "cap": cap}
 
 
-def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm"):
+def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm", radius=None,
+        hysteresis=0.0, relink_every=1, link_seed=None):
     """Run the ``saturated`` model.
 
     Parameters
@@ -61,16 +65,37 @@ def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm"):
         ``euler``'s loop).
     cap : {"norm", "per_axis"}
         How the limit applies: to the norm of each follower's velocity, or to each coordinate.
+    radius, hysteresis, relink_every, link_seed
+        Changing links (:mod:`leaderlab.dynamics._links`): ``radius`` (m) None keeps the
+        network fixed; given, links follow the positions, relinked every ``relink_every``
+        steps, breaking beyond ``radius + hysteresis``; ``link_seed`` keys the weights of
+        pairs the initial network does not link.
     """
-    params = _params(v_max, cap)
+    links = link_params(radius, hysteresis, relink_every, link_seed)
+    params = {**_params(v_max, cap), **links}
     if validate_only:
         return params
-    return run_linear(problem, plan(problem, seed=seed, v_max=v_max, cap=cap))
+    out = plan(problem, seed=seed, v_max=v_max, cap=cap, **links)
+    return run_linear(problem, out) if isinstance(out, LinearSteps) else out
 
 
-def plan(problem, *, seed=None, v_max=V_MAX, cap="norm"):
+def plan(problem, *, seed=None, v_max=V_MAX, cap="norm", radius=None, hysteresis=0.0, relink_every=1,
+         link_seed=None):
     """What :func:`run` computes, with the stepping left to the caller (a :class:`LinearSteps`)."""
-    params = _params(v_max, cap)
+    links = link_params(radius, hysteresis, relink_every, link_seed)
+    if radius is None:
+        return with_unmeasured(_plan(problem, v_max=v_max, cap=cap, links=links))
+    v = float(v_max)
+    mode = CAP_NONE if np.isinf(v) else _CAPS[cap]
+    out = run_moving(problem, static=lambda: run_linear(problem, _plan(problem, v_max=v_max, cap=cap,
+                                                                        links=links)),
+                     mode=mode, v_max=v, check_stability=False, **links)
+    out["params"] = {**_params(v_max, cap), **links}
+    return out
+
+
+def _plan(problem, *, v_max, cap, links):
+    params = {**_params(v_max, cap), **links}
     v_max = params["v_max"]
     rate = convergence_rate(problem.net, problem.leaders)
     mode = CAP_NONE if np.isinf(v_max) else _CAPS[cap]

@@ -1,0 +1,326 @@
+"""Changing links: a network that follows the agents' positions (beyond the paper, which draws its
+network once from the initial positions).
+
+Options (declared once here, part of ``euler``'s and ``saturated``'s ``OPTIONS``):
+
+- ``radius`` (m, > 0, default None): the range of a link. None keeps the network fixed (the
+  paper's setting, today's code paths exactly). Given, the links are recomputed from the agents'
+  current positions before every ``relink_every``-th step: ``i`` and ``j`` are linked when
+  ``sqrt(dx**2 + dy**2) <= radius`` (the paper's 3 m reproduces its initial network at t = 0).
+- ``hysteresis`` (m, >= 0, default 0): a link forms within ``radius`` and breaks only beyond
+  ``radius + hysteresis``.
+- ``relink_every`` (steps, >= 1, default 1): how often the links are recomputed.
+- ``link_seed`` (int >= 0, default None): the key of the weights of pairs the initial network
+  does not link (None: a digest of the initial network). Each pair keeps one weight for the
+  whole run, the initial network's where it links the pair, else drawn once from the paper's
+  uniform (0, 50] by a counter-based generator of the pair and the key
+  (:mod:`leaderlab.spectral._moving`), so a link that returns has its old weight.
+
+The loop (``_kernels/_relink.py``) finds the neighbours by a cell list compiled into the step
+loop and rebuilds the Laplacian's rows only when the links change; between changes it is the
+linear models' step, operation for operation. At every change the run stops in Python to compute
+the new network's limit, its rate ``lambda_min(L_FF(t))`` (sampled there: between changes it is
+constant) and which followers have no path to a leader.
+
+Convergence time: the criterion of Definition 1 is checked against the limit of the current
+network, ``x_F* = -L_FF(t)^{-1} L_FL(t) x_L`` (on a component without a leader: the mean of its
+states when the links last changed, which the symmetric dynamics keep). The run stops at the
+first step at which it holds and relinking at that limit leaves the links unchanged: from then on
+the links do not change (no pair is within ``error`` of a threshold; not checked), so this is
+Definition 1's time against the limit of the final network, the limit the run actually
+approaches. ``euler``'s step is checked for stability (``dt lambda_max(L_FF(t)) < 2``) at every
+change.
+
+Observables (None for a run with fixed links): ``link_changes``, ``rate_min``, ``rate_final``,
+``cutoff_time``, ``cutoff_count``, ``lost_followers``, ``last_change_time``,
+``prediction_right`` (see :data:`LINK_OBSERVABLES`). A run that ends with followers cut off from
+every leader, at a limit whose links do not change, has status ``"disconnected"`` and
+``converged`` False. ``info["links"]`` holds the rate's samples (``times``, ``rates``) and the
+final network's edges.
+
+A run whose links never change returns the fixed-link model's own result (its closed forms
+included), with the observables added: with an unchanged link set the loop above performs the
+fixed-link loop's operations, so the two agree step for step (tested), and the rows are today's
+bit for bit.
+"""
+
+import math
+
+import numpy as np
+import scipy.sparse as sp
+
+from .._declare import (CONVERGED, DISCONNECTED, DIVERGED, MAX_STEPS, Interval, Observable)
+from .._errors import LeaderlabError
+from .._paper import WEIGHTS
+from ..network._network import Network
+from ..spectral._grounded_laplacian import dense_laplacian, leaderless_mask
+from ..spectral._limit_state import limit_state
+from ..spectral._moving import link_key, predict_final_network
+from ._kernels._common import initial_met
+from ._kernels._relink import initial_candidates, laplacian_rows, link_rows, moving_steps
+
+__all__ = ["LINK_OPTIONS", "LINK_DEFAULTS", "LINK_OBSERVABLES", "links_on", "link_params",
+           "unmeasured", "with_unmeasured", "run_moving"]
+
+#: The changing links' options (see the module docstring), part of the linear models' OPTIONS.
+LINK_OPTIONS = {
+    "radius": [None, Interval(float, 0, None, closed="neither")],
+    "hysteresis": [Interval(float, 0, None, closed="left")],
+    # The step counter's range (2**53, as max_steps).
+    "relink_every": [Interval(int, 1, 2**53)],
+    "link_seed": [None, Interval(int, 0, 2**64 - 1)],
+}
+LINK_DEFAULTS = {"radius": None, "hysteresis": 0.0, "relink_every": 1, "link_seed": None}
+
+#: What a run with changing links measures (None with fixed links).
+LINK_OBSERVABLES = (
+    Observable("link_changes", "", "lower", "links added plus links removed over the run", kind="int"),
+    Observable("rate_min", "1/s", "higher", "the smallest lambda_min(L_FF(t)) over the run's networks"),
+    Observable("rate_final", "1/s", "higher", "lambda_min(L_FF) of the final network (0: followers cut off)"),
+    Observable("cutoff_time", "s", "higher",
+               "first time a follower had no path to any leader (inf: never)"),
+    Observable("cutoff_count", "", "lower", "followers without a path to a leader at cutoff_time",
+               kind="int"),
+    Observable("lost_followers", "", "lower",
+               "followers without a path to a leader in the final network", kind="int"),
+    Observable("last_change_time", "s", "lower", "time of the last change of the links (0: none)"),
+    Observable("prediction_right", "", "higher",
+               "the final network is the one predicted by iterating the static limit and relinking",
+               kind="bool"),
+)
+
+_NAMES = tuple(o.name for o in LINK_OBSERVABLES)
+# Up to this many followers each new network's spectrum is one dense eigvalsh (about 1 ms at
+# 100 followers); above, the sparse rate and a bound on lambda_max.
+DENSE_RATE_MAX = 2000
+_HIGH = float(WEIGHTS[1])
+
+
+def links_on(options):
+    """Whether the options ask for changing links."""
+    return options.get("radius") is not None
+
+
+def link_params(radius, hysteresis, relink_every, link_seed):
+    return {"radius": None if radius is None else float(radius), "hysteresis": float(hysteresis),
+            "relink_every": int(relink_every), "link_seed": link_seed}
+
+
+def unmeasured():
+    """The observables of a run with fixed links: every one None."""
+    return dict.fromkeys(_NAMES)
+
+
+def with_unmeasured(out):
+    """A fixed-link model's output (a dict, or a ``LinearSteps`` whose ``finish`` makes one)
+    with the links' observables added, None."""
+    from ._stepping import LinearSteps
+
+    if isinstance(out, LinearSteps):
+        finish = out.finish
+        return LinearSteps(out.mode, out.v_max, lambda *a: with_unmeasured(finish(*a)))
+    out.setdefault("observables", {}).update(unmeasured())
+    return out
+
+
+def _csr(a):
+    return (np.ascontiguousarray(a.indptr, dtype=np.int64), np.ascontiguousarray(a.indices, dtype=np.int64),
+            np.ascontiguousarray(a.data, dtype=np.float64))
+
+
+class _State:
+    """One network of the run: its Network, limit, lost followers, rate and largest eigenvalue."""
+
+    def __init__(self, problem, net, x, *, need_max):
+        f, leaders = problem.followers, problem.leaders
+        self.net = net
+        self.lost = leaderless_mask(net, leaders, f)
+        self.target = np.ascontiguousarray(limit_state(net, leaders, x))
+        nf = f.size
+        if nf <= DENSE_RATE_MAX:
+            lam = np.linalg.eigvalsh(dense_laplacian(net)[np.ix_(f, f)])
+            self.rate = 0.0 if self.lost.any() else float(lam[0])
+            self.lam_max = float(lam[-1])
+        else:
+            from ..spectral._convergence_rate import convergence_rate
+
+            self.rate = float(convergence_rate(net, leaders))
+            lff = net.laplacian[f][:, f]
+            self.lam_max = float(np.max(np.abs(lff).sum(axis=1)))
+            if need_max and problem.dt * self.lam_max >= 2.0:
+                from ._euler import _lambda_max_sparse
+
+                self.lam_max = _lambda_max_sparse(sp.csr_array(lff))
+
+
+#: Steps between refreshes of the target and the rate while the links keep changing (the rate
+#: is sampled at the first change and then at most every this many steps).
+SAMPLE_GAP = 100
+#: The candidates' margin beyond ``radius + hysteresis``, as a fraction of it: the cell list is
+#: searched again only when an agent has moved half of it.
+SKIN = 0.1
+
+
+def run_moving(problem, *, static, mode, v_max, check_stability, radius, hysteresis, relink_every,
+               link_seed):
+    """Run a linear model (``mode``, ``v_max`` as for ``step_linear``) on a network that follows
+    the positions; ``static()`` is the fixed-link model's output, returned (with the observables)
+    when the links never change. Returns the model's result fields."""
+    if problem.d != 2:
+        raise LeaderlabError(f"changing links (radius == {radius!r}) need planar positions, d == 2; "
+                             f"the states have d == {problem.d}")
+    net, n, dt = problem.net, problem.n, problem.dt
+    leaders, followers = problem.leaders, problem.followers
+    reach = radius + hysteresis
+    skin = SKIN * reach
+    key = np.uint64(link_key(net, link_seed))
+    base = _csr(net.weights)
+    leader_mask = np.zeros(n, dtype=np.bool_)
+    leader_mask[leaders] = True
+    x = problem.x0.copy()
+    cand, (w_ip, w_ix, w_d) = initial_candidates(x, radius, reach, skin, *base, key, _HIGH)
+    same_as_net = np.array_equal(w_ip, base[0]) and np.array_equal(w_ix, base[1])
+    if same_as_net:
+        cur_net = net
+        l_ip, l_ix, l_d = _csr(net.laplacian)
+    else:
+        cur_net = Network(sp.csr_array((w_d, w_ix, w_ip), shape=(n, n)))
+        l_ip, l_ix, l_d = laplacian_rows(w_ip, w_ix, w_d)
+    links = (w_ip, w_ix, w_d, l_ip, l_ix, l_d)
+    state = _State(problem, cur_net, x, need_max=check_stability)
+    rate0 = state.rate
+    times, rates = [0.0], [state.rate]
+    cutoff_step, cutoff_count = (0, int(state.lost.sum())) if state.lost.any() else (-1, 0)
+    changes = 0
+    last_change = 0
+    buf = x.copy()
+    top = np.zeros(1)
+    total = 0
+    met = False
+    skip = False
+    check = True
+    gap = SAMPLE_GAP
+    # A transient network on which the step is unstable does no harm if it passes; a run that
+    # diverges is stopped by the loop (``blown``).
+    unstable = False
+    every = problem.record_every
+    records, rec_steps, rec_links = [x.copy()], [0], [_pairs(w_ip, w_ix)]
+
+    def snapshot():
+        return (x.copy(), buf.copy(), links, cand, state, total, changes, last_change, cutoff_step,
+                cutoff_count, top.copy(), len(times), len(records), skip, check)
+
+    if not unstable and initial_met(x, followers, state.target, problem.error, problem.use_norm):
+        met = _consistent(problem, x, state, radius, reach, links, base, key)
+        check = met
+    saved = snapshot()
+    while not met and not unstable and total < problem.max_steps:
+        budget = problem.max_steps - total
+        if every is not None:
+            budget = min(budget, every - total % every)
+        out = moving_steps(x, buf, followers, leader_mask, state.target, dt, problem.error,
+                           problem.use_norm, budget, total, relink_every, mode, v_max, top, radius,
+                           reach, skin, links, cand, base, key, _HIGH, skip, check, total + gap)
+        steps, met, blown, nch, last, cut_step, cut_count, x, buf, links, cand = out
+        total += steps
+        if blown:
+            unstable = True
+        skip = False
+        if cut_step >= 0 and cutoff_step < 0:
+            cutoff_step, cutoff_count = cut_step, cut_count
+        if every is not None and steps and (total % every == 0 or met):
+            records.append(x.copy())
+            rec_steps.append(total)
+            rec_links.append(_pairs(links[0], links[1]))
+        if nch:
+            changes += nch
+            last_change = last
+            w_ip, w_ix, w_d = links[:3]
+            cur_net = Network(sp.csr_array((w_d, w_ix, w_ip), shape=(n, n)))
+            state = _State(problem, cur_net, x, need_max=check_stability)
+            times.append(total * dt)
+            rates.append(state.rate)
+            if unstable:
+                break
+            skip = last == total
+            check = True
+            if initial_met(x, followers, state.target, problem.error, problem.use_norm):
+                if gap:
+                    # The criterion may have held since the last change, unchecked: step that
+                    # stretch again, refreshing at every change.
+                    (x, buf, links, cand, state, total, changes, last_change, cutoff_step,
+                     cutoff_count, top, nt, nr, skip, check) = saved
+                    x, buf, top = x.copy(), buf.copy(), top.copy()
+                    del times[nt:], rates[nt:], records[nr:], rec_steps[nr:], rec_links[nr:]
+                    gap = 0
+                    continue
+                met = _consistent(problem, x, state, radius, reach, links, base, key)
+                check = met
+            saved = snapshot()
+            continue
+        if met and not _consistent(problem, x, state, radius, reach, links, base, key):
+            # Within error of a limit whose links differ: step on until the links change.
+            met, check = False, False
+    if every is not None and rec_steps[-1] != total:
+        records.append(x.copy())
+        rec_steps.append(total)
+        rec_links.append(_pairs(links[0], links[1]))
+    pred = predict_final_network(net, leaders, radius=radius, hysteresis=hysteresis,
+                                 link_seed=link_seed, initial=problem.x0)
+    pu, pv, _ = pred.network.edges()
+    fu, fv, fw = cur_net.edges()
+    right = pu.size == fu.size and np.array_equal(pu, fu) and np.array_equal(pv, fv)
+    lost = int(state.lost.sum())
+    observables = {
+        "link_changes": changes, "rate_min": float(min(rates)), "rate_final": state.rate,
+        "cutoff_time": cutoff_step * dt if cutoff_step >= 0 else math.inf,
+        "cutoff_count": cutoff_count, "lost_followers": lost, "last_change_time": last_change * dt,
+        "prediction_right": right,
+    }
+    info = {"links": {"times": np.array(times), "rates": np.array(rates), "final_edges": [fu, fv, fw],
+                      "initial_is_network": bool(same_as_net)}}
+    traj = {}
+    if every is not None:
+        traj = {"trajectory": np.stack(records), "trajectory_steps": np.asarray(rec_steps, dtype=np.int64)}
+        info["links"]["frames"] = rec_links
+    if changes == 0 and same_as_net:
+        # The links never changed: the fixed-link model's result (its closed forms), exactly.
+        res = static()
+        res.setdefault("observables", {}).update(observables)
+        res["info"] = {**res.get("info", {}), **info, "links_loop_steps": total}
+        return res
+    limit = problem.x0.copy()
+    limit[followers] = state.target
+    if unstable:
+        status, reason = DIVERGED, (f"the step diverges on the network at t = {total * dt:.6g} s "
+                                    f"(dt * lambda_max(L_FF) = {dt * state.lam_max:.6g}; lower dt)")
+    elif met and lost:
+        status, reason = DISCONNECTED, (f"{lost} follower{'s' if lost != 1 else ''} cut off from every "
+                                        f"leader for good (the links at the limit do not change)")
+    elif met:
+        status, reason = CONVERGED, None
+    else:
+        status = MAX_STEPS
+        reason = f"criterion not met within max_steps == {problem.max_steps} steps"
+        if lost:
+            reason += f" ({lost} follower{'s' if lost != 1 else ''} cut off from every leader at the end)"
+    converged = status == CONVERGED
+    return dict(converged=converged, time=total * dt if converged else math.inf, steps=int(total),
+                rate=rate0, final_state=x.copy(), max_speed=float(np.sqrt(top[0])), status=status,
+                reason=reason, limit_state=limit, observables=observables, info=info, **traj)
+
+
+def _pairs(indptr, indices):
+    """The links ``(u, v)``, ``u < v``, of a symmetric CSR structure, as a (m, 2) array."""
+    rows = np.repeat(np.arange(indptr.size - 1), np.diff(indptr))
+    keep = rows < indices
+    return np.column_stack([rows[keep], indices[keep]])
+
+
+def _consistent(problem, x, state, radius, reach, links, base, key):
+    """Whether relinking at the current network's limit leaves the links unchanged."""
+    lim = x.copy()
+    lim[problem.followers] = state.target
+    w_ip, w_ix = links[0], links[1]
+    ni, nj, _ = link_rows(lim, radius, reach, w_ip, w_ix, *base, key, _HIGH)
+    return bool(np.array_equal(ni, w_ip) and np.array_equal(nj, w_ix))
