@@ -18,13 +18,16 @@ from leaderlab.dynamics._registry import (BUILTIN_MODELS, MODEL_MODULES, RESERVE
 from leaderlab.dynamics._result import FORMER_FIELDS, SimulationResult
 
 BODIES = ("feasible", "settle_time", "residual_error", "contacts", "min_distance", "leader_displacement")
+LINKS = ("link_changes", "rate_min", "rate_final", "cutoff_time", "cutoff_count", "lost_followers",
+         "last_change_time", "prediction_right")
+DECLARED = {"physical": BODIES, "euler": LINKS, "saturated": LINKS}
 
 
 @pytest.mark.parametrize("model", BUILTIN_MODELS)
 def test_every_run_has_a_status_and_exactly_its_models_observables(model):
     declared = model_observables(model)
     assert all(isinstance(o, Observable) for o in declared)
-    assert [o.name for o in declared] == (list(BODIES) if model == "physical" else [])
+    assert [o.name for o in declared] == list(DECLARED.get(model, ()))
     net = ll.random_geometric_network(12, side=3.0, radius=1.5, seed=4)
     for kw in ({"error": 1e-4}, {"max_steps": 3}):
         r = ll.simulate(net, [0, 5], model=model, seed=1, **kw)
@@ -67,7 +70,7 @@ def test_the_result_core_its_status_and_the_former_fields():
     b = pickle.loads(pickle.dumps(a))
     assert b.observables == a.observables and b.status == a.status and b.min_distance == a.min_distance
     e = ll.simulate(net, [1, 4], model="euler")
-    assert e.observables == {} and all(getattr(e, k) is None for k in FORMER_FIELDS)
+    assert e.observables == dict.fromkeys(LINKS) and all(getattr(e, k) is None for k in FORMER_FIELDS)
     assert all(e.to_dict()[k] is None for k in FORMER_FIELDS)
     with pytest.raises(AttributeError, match="no attribute 'bogus'"):
         e.bogus  # noqa: B018

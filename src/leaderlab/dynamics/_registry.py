@@ -235,7 +235,7 @@ def model_observables(name):
     --------
     >>> [o.name for o in model_observables("physical")][:2]
     ['feasible', 'settle_time']
-    >>> model_observables("euler")
+    >>> model_observables("continuous")
     ()
     """
     if name not in MODEL_MODULES:

@@ -65,11 +65,16 @@ def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm", rad
         ``euler``'s loop).
     cap : {"norm", "per_axis"}
         How the limit applies: to the norm of each follower's velocity, or to each coordinate.
-    radius, hysteresis, relink_every, link_seed
-        Changing links (:mod:`leaderlab.dynamics._links`): ``radius`` (m) None keeps the
-        network fixed; given, links follow the positions, relinked every ``relink_every``
-        steps, breaking beyond ``radius + hysteresis``; ``link_seed`` keys the weights of
-        pairs the initial network does not link.
+    radius : float or None
+        Changing links (:mod:`leaderlab.dynamics._links`): the link range, m; None (default)
+        keeps the network fixed.
+    hysteresis : float
+        A link breaks only beyond ``radius + hysteresis`` (m, default 0).
+    relink_every : int
+        Steps between relinks (default 1).
+    link_seed : int or None
+        The key of the weights of pairs the initial network does not link (default: a
+        digest of the network).
     """
     links = link_params(radius, hysteresis, relink_every, link_seed)
     params = {**_params(v_max, cap), **links}

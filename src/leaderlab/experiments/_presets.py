@@ -22,7 +22,8 @@ from ._config import load_config
 __all__ = ["PRESETS", "preset", "preset_names", "preset_text", "preset_descriptions"]
 
 # In the order ``leaderlab presets`` lists them.
-PRESETS = ("paper", "paper-quick", "paper-extended", "paper-bodies", "paper-bodies-quick", "tiny")
+PRESETS = ("paper", "paper-quick", "paper-extended", "paper-bodies", "paper-bodies-quick", "links",
+           "links-quick", "tiny")
 
 
 def preset_names():
