@@ -148,9 +148,11 @@ class _State:
             lff = net.laplacian[f][:, f]
             self.lam_max = float(np.max(np.abs(lff).sum(axis=1)))
             if need_max and problem.dt * self.lam_max >= 2.0:
-                from ._euler import _lambda_max_sparse
+                import scipy.sparse.linalg as spla
 
-                self.lam_max = _lambda_max_sparse(sp.csr_array(lff))
+                v0 = np.random.default_rng(0).standard_normal(lff.shape[0])
+                self.lam_max = float(spla.eigsh(sp.csr_array(lff), k=1, which="LA", v0=v0,
+                                                return_eigenvectors=False)[0])
 
 
 #: Steps between refreshes of the target and the rate while the links keep changing (the rate
