@@ -280,6 +280,21 @@ def test_bad_link_flags_one_line_exit_2(tmp_path, flags, what):
     assert what in p.stderr and len(p.stderr.strip().splitlines()) == 1 and "Traceback" not in p.stderr
 
 
+@pytest.mark.parametrize("model", ["continuous", "epuck2", "physical"])
+def test_link_flags_refused_by_the_other_models(tmp_path, model):
+    # physical's own "radius" is its body's: --radius must not reach it.
+    import subprocess
+    import sys
+
+    path = tmp_path / "net.npz"
+    ll.save_network(ll.random_geometric_network(20, seed=1), path)
+    p = subprocess.run([sys.executable, "-m", "leaderlab", "simulate", str(path), "--leaders", "0",
+                        "--model", model, "--radius", "3"], capture_output=True, text=True)
+    assert p.returncode == 2, p.stderr
+    err = p.stderr.strip()
+    assert "--radius" in err and model in err and len(err.splitlines()) == 1 and "Traceback" not in err
+
+
 def test_simulate_json_with_links(tmp_path):
     import json
     import subprocess

@@ -18,8 +18,10 @@ def register(sub):
         "figures (PNG and SVG), extended figures, report.md and a self-contained report.html with "
         "the paper's six claims checked against the data, and claims 1 to 3 with bodies.",
     )
-    r.add_argument("--quick", action="store_true", help="the paper-quick preset: k = 1..9, 10 repetitions")
-    r.add_argument("--preset", default=None, help="another built-in preset (see: leaderlab presets)")
+    r.add_argument("--quick", action="store_true",
+                   help="the paper-quick preset: k = 1..9, 10 repetitions (with --preset P: P-quick)")
+    r.add_argument("--preset", default=None,
+                   help="another built-in preset (see: leaderlab presets), e.g. links: changing links")
     r.add_argument("--out", default="reproduction", help="output directory (default: ./reproduction)")
     r.add_argument("--db", default=None, help="results database (default: DIR/results.sqlite)")
     r.add_argument("--executor", choices=["serial", "processes", "dask"], default=None,
@@ -65,8 +67,6 @@ def _executor(args):
 def _reproduce(args):
     from ..report._reproduce import reproduce
 
-    if args.quick and args.preset:
-        raise LeaderlabError("give --quick or --preset, not both")
     if args.db:
         check_output_path(args.db)
     out = reproduce(args.out, quick=args.quick, db=args.db, preset_name=args.preset, executor=_executor(args),

@@ -94,10 +94,13 @@ def _simulate(args):
             options["v_max"] = args.v_max
         if args.cap is not None:
             options["cap"] = args.cap
+    # physical has an option "radius" of its own (the body's): a model takes changing links when
+    # it declares all four options.
+    linking = {"radius", "hysteresis", "relink_every", "link_seed"} <= set(model_options(args.model) or {})
     for name in ("radius", "hysteresis", "relink_every", "link_seed"):
         value = getattr(args, name)
         if value is not None:
-            if name not in (model_options(args.model) or {}):
+            if not linking:
                 raise LeaderlabError(f"--{name.replace('_', '-')} applies to the models with changing links "
                                      f"(euler, saturated), not {args.model!r}")
             options[name] = value

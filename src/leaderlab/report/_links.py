@@ -12,8 +12,8 @@ import numpy as np
 
 from ._claims import evaluate_claims
 
-__all__ = ["SETTINGS", "links_claims", "lost_share", "prediction_share", "links_section",
-           "rate_over_time", "plot_rate_over_time"]
+__all__ = ["SETTINGS", "links_claims", "lost_share", "prediction_share", "links_blocks",
+           "links_figure", "rate_over_time", "plot_rate_over_time"]
 
 SETTINGS = {
     "static links": ("euler", "saturated"),
@@ -63,36 +63,92 @@ def prediction_share(results):
     return {m: float(g["prediction_right"].astype(bool).mean()) for m, g in sub.groupby("model")}
 
 
-def links_section(results, *, ks=None):
-    """The section's Markdown lines: a table of the claims' paired statuses per setting, the
-    share of runs that lose a follower, the prediction's hit rate."""
+def links_blocks(results, *, ks=None, run_info=None, out_dir=None, formats=("png", "svg")):
+    """The section's blocks (as :func:`leaderlab.report._report.render_markdown` takes them): a
+    table of the claims' paired statuses per setting, the share of runs that lose a follower,
+    the prediction's hit rate and, given ``out_dir`` and the run's ``run_info`` (its config
+    redraws the network), the figure of :func:`links_figure`; [] when ``results`` hold no run
+    with changing links."""
     claims = links_claims(results, ks=ks)
-    if not claims:
+    if len(claims) < 2:
+        # Only the static setting: not a study of changing links.
         return []
     names = list(claims)
-    lines = ["## Changing links", "",
-             "The paper's claims decided by the same paired rules, with the links static (the "
-             "paper's), following the robots (radius 3 m, relinked every step) and with a "
-             "hysteresis of 0.3 m:", "",
-             "| # | claim | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
+    blocks = [("h", 2, "Changing links"),
+              ("p", "The paper's claims decided by the same paired rules on the same networks and "
+                    "leaders, with the links static (the paper's), following the robots (radius 3 m, "
+                    "relinked every step) and with a hysteresis of 0.3 m (a link breaks beyond 3.3 m); "
+                    "in each setting euler plays the model without limits and saturated the one with "
+                    "limits. A run whose followers are cut off from every leader for good did not "
+                    "converge (status disconnected).")]
     first = claims[names[0]]
-    for j, c in enumerate(first):
-        cells = [f"**{claims[n][j].status}**: {claims[n][j].summary}" for n in names]
-        lines.append(f"| {c.number} | {c.text} | " + " | ".join(cells) + " |")
+    rows = [[str(c.number), c.text] + [f"**{claims[n][j].status}**: {claims[n][j].summary}" for n in names]
+            for j, c in enumerate(first)]
+    blocks.append(("table", ["#", "claim", *names], rows))
     lost = lost_share(results)
     if not lost.empty:
-        lines += ["", "Share of runs whose final network has a follower cut off from every leader:", "",
-                  "| model | " + " | ".join(sorted(lost["method"].unique())) + " |",
-                  "|---|" + "---|" * lost["method"].nunique()]
+        methods = sorted(lost["method"].unique())
+        rows = []
         for model, g in lost.groupby("model", sort=False):
             share = dict(zip(g["method"], g["lost_share"]))
-            lines.append(f"| {model} | " + " | ".join(f"{100 * share.get(m, np.nan):.1f}%"
-                                                       for m in sorted(lost["method"].unique())) + " |")
+            runs = int(g["runs"].sum())
+            rows.append([model, str(runs)] + [f"{100 * share[m]:.1f}%" if m in share else "-" for m in methods])
+        blocks += [("p", "Share of runs whose final network has a follower cut off from every leader "
+                         "(lost_followers > 0):"), ("table", ["model", "runs", *methods], rows)]
     pred = prediction_share(results)
     if pred:
-        lines += ["", "The final network predicted by iterating the static limit and relinking was "
-                  "right in: " + ", ".join(f"{m} {100 * v:.1f}%" for m, v in pred.items()) + " of runs."]
-    return lines + [""]
+        blocks.append(("p", "The final network predicted from the initial one (iterate the static limit "
+                            "and relink until the links stop changing) was the run's final network in: "
+                       + ", ".join(f"{m} {100 * v:.1f}%" for m, v in pred.items()) + " of runs."))
+    if out_dir is not None:
+        blocks.append(("fig", links_figure(results, run_info, out_dir, formats)))
+    return blocks
+
+
+def links_figure(results, run_info, out_dir, formats=("png", "svg"), *, model="saturated_links"):
+    """The figure ``links_rate``: lambda_min(L_FF(t)) along the run of repetition 0's network
+    (redrawn from ``run_info``'s config) with each method's leaders for k = 5 (else the middle
+    k), the links following the robots as ``model``'s runs had them (re-simulated: the database
+    keeps no rate samples). A :class:`~leaderlab.report._figures.FigureRecord`."""
+    import json
+
+    from ._figures import FigureRecord, _new_figure, _save
+
+    rec = FigureRecord(name="links_rate", caption="")
+    cfg = (run_info or {}).get("config") or {}
+    spec = (cfg.get("models") or {}).get(model)
+    rows = results[results["model"] == model]
+    if not cfg.get("network") or spec is None or rows.empty:
+        rec.skipped = f"no network configuration or no {model} rows in the run"
+        return rec
+    rows = rows[rows["repetition"] == rows["repetition"].min()]
+    ks = sorted(int(k) for k in rows["k"].unique())
+    k = 5 if 5 in ks else ks[len(ks) // 2]
+    rows = rows[rows["k"] == k]
+    try:
+        from ..experiments._config import make_network
+
+        seed = rows["network_seed"].dropna()
+        seed = int(seed.iloc[0]) if len(seed) else None
+        net = make_network(cfg["network"], seed=seed)
+    except Exception as exc:  # the picture is optional: say why it is missing
+        rec.skipped = f"could not redraw the network: {exc}"
+        return rec
+    options = {o: spec[o] for o in ("radius", "hysteresis", "relink_every", "link_seed") if o in spec}
+    for o in ("dt", "error", "max_steps", "criterion"):
+        if cfg.get(o) is not None:
+            options[o] = cfg[o]
+    leaders = {m: json.loads(g["leaders"].iloc[0]) for m, g in rows.groupby("method")}
+    series = rate_over_time(net, leaders, model=spec.get("model", "saturated"), **options)
+    fig, ax = _new_figure()
+    plot_rate_over_time(series, ax=ax)
+    ax.set_title(f"Rate over time, links following the robots ({model}), network seed {seed}, k = {k}")
+    rec.files = _save(fig, out_dir, "links_rate", formats)
+    rec.caption = (f"lambda_min(L_FF(t)) of the network as it changes along the run ({model}: radius "
+                   f"{options.get('radius')} m, hysteresis {options.get('hysteresis', 0.0)} m), repetition "
+                   f"{int(rows['repetition'].iloc[0])}'s network, each method's leaders for k = {k}; a step "
+                   "at every sample (the first change, then at most every 100 steps while the links change).")
+    return rec
 
 
 def rate_over_time(net, leader_sets, *, model="saturated", **options):

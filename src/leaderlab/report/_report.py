@@ -23,6 +23,7 @@ from ._claims import (CLOSE_REL, HEADLINE_READING, HEADLINE_WHY, MUCH_SMALLER, S
                       evaluate_claims, evaluate_readings)
 from ._decisions import FAILS_AT, HOLDS_AT
 from ._figures import build_body_figures, build_figures
+from ._links import links_blocks
 from ._rows import rate_model
 
 __all__ = ["build_report", "write_report", "render_markdown", "render_html"]
@@ -268,6 +269,7 @@ def build_report(results, out_dir, *, run_info=None, formats=("png", "svg"), tit
     B += _optimality_blocks(optimality, figures)
     if bodies is not None:
         B += bodies_blocks(bodies, body_figures, roles=roles)
+    B += links_blocks(results, run_info=run_info, out_dir=out_dir, formats=formats)
 
     # --- claims in detail ------------------------------------------------------------------
     B.append(("h", 2, "The claims in detail"))

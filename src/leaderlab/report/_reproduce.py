@@ -17,7 +17,7 @@ from pathlib import Path
 
 from .._errors import LeaderlabError
 
-__all__ = ["reproduce", "report_from_db"]
+__all__ = ["reproduce", "report_from_db", "study_preset"]
 
 
 def _rows_of_run(db):
@@ -110,6 +110,25 @@ def _check_role_models(roles, configs):
                                  f"{' or '.join(repr(c['name']) for c in configs)} (models: {', '.join(models)})")
 
 
+def study_preset(preset_name=None, *, quick=False):
+    """The preset :func:`reproduce` runs: ``preset_name`` (default ``paper``), with ``quick`` its
+    reduced version ``NAME-quick`` (``paper-quick``, ``links-quick``).
+
+    Examples
+    --------
+    >>> study_preset(), study_preset(quick=True), study_preset("links", quick=True)
+    ('paper', 'paper-quick', 'links-quick')
+    """
+    from ..experiments._presets import preset_names
+
+    name = preset_name or "paper"
+    if quick and not name.endswith("-quick"):
+        if f"{name}-quick" not in preset_names():
+            raise LeaderlabError(f"preset {name!r} has no quick version ({name}-quick); leave out --quick")
+        name = f"{name}-quick"
+    return name
+
+
 def reproduce(out_dir="reproduction", *, quick=False, db=None, preset_name=None, executor="processes",
               workers=None, scheduler=None, quiet=False, bodies=True, bodies_db=None, roles=None):
     """Run the ``paper`` (or, with ``quick``, ``paper-quick``) preset, each method's distance from
@@ -124,7 +143,9 @@ def reproduce(out_dir="reproduction", *, quick=False, db=None, preset_name=None,
         The results database; default ``out_dir/results.sqlite``. An existing database of the
         same preset is resumed: only missing tasks are computed.
     preset_name : str, optional
-        Another preset than ``paper``/``paper-quick`` (e.g. ``paper-extended``, ``tiny``).
+        Another preset than ``paper``/``paper-quick`` (e.g. ``paper-extended``, ``tiny``, or
+        ``links``: the changing-links study, whose report has the section "Changing links"); with
+        ``quick``, its reduced version ``preset_name + "-quick"`` (``links-quick``).
     executor, workers, scheduler, quiet
         Passed to :func:`leaderlab.run_sweep`.
     bodies : bool
@@ -145,7 +166,7 @@ def reproduce(out_dir="reproduction", *, quick=False, db=None, preset_name=None,
     from ..experiments._sweep import run_sweep
 
     t0 = time.perf_counter()
-    name = preset_name or ("paper-quick" if quick else "paper")
+    name = study_preset(preset_name, quick=quick)
     config = preset(name)
     bname = ("paper-bodies-quick" if quick else "paper-bodies") if bodies and preset_name is None else None
     if roles:
