@@ -54,10 +54,13 @@ def _loop(net, leaders, relink_every):
     cand, (wi, wx, wd) = initial_candidates(x, RADIUS, reach, SKIN * reach, *base, key, 50.0)
     links = (wi, wx, wd, lap.indptr.astype(np.int64), lap.indices.astype(np.int64), lap.data.astype(float))
     target = np.zeros((followers.size, 2))
+    # A stable step (dt lambda_max < 2, by Gershgorin lambda_max <= 2 max degree): at 1,000 agents
+    # the paper's dt = 1 ms is not, and an oscillating swarm would time relinks of its own making.
+    dt = min(1e-3, 0.9 / float(net.degrees.max()))
     st = {"x": x.copy(), "buf": x.copy(), "links": links, "cand": cand, "total": 0, "changes": 0}
 
     def run(steps):
-        out = moving_steps(st["x"], st["buf"], followers, mask, target, 1e-3, 5e-10, False, steps,
+        out = moving_steps(st["x"], st["buf"], followers, mask, target, dt, 5e-10, False, steps,
                            st["total"] + 1, relink_every, 0, np.inf, np.zeros(1), RADIUS, reach,
                            SKIN * reach, st["links"], st["cand"], base, key, 50.0, False, False, 2**62)
         st["x"], st["buf"], st["links"], st["cand"] = out[7], out[8], out[9], out[10]
@@ -65,6 +68,7 @@ def _loop(net, leaders, relink_every):
         st["changes"] += out[3]
         return out[0]
 
+    st["dt"] = dt
     return run, st
 
 
@@ -113,10 +117,10 @@ def main(quick=False):
         rows.append([f"{n:,}", f"{net.weights.nnz // 2:,}", f"{t_moving * 1e6:,.1f}", f"{t_fixed * 1e6:,.1f}",
                      f"{relink * 1e6:,.1f}", f"{t_cells * 1e6:,.1f}", f"{t_tree * 1e6:,.1f}",
                      "-" if np.isnan(t_all) else f"{t_all * 1e6:,.0f}",
-                     f"{t_tree / max(relink, 1e-9):.1f}x", f"{st['changes']:,} in {st['total']:,}"])
+                     f"{t_tree / max(relink, 1e-9):.1f}x", f"{st['changes']:,} in {st['total']:,}", f"{st['dt'] * 1e3:.3g}"])
     header = ["n", "links at t = 0", "ours, step with relink (µs)", "fixed links, step (µs)",
               "relink share (µs)", "cell list, one full search (µs)", "cKDTree build + query_pairs (µs)",
-              "numpy all pairs (µs)", "cKDTree / our relink", "link changes in steps"]
+              "numpy all pairs (µs)", "cKDTree / our relink", "link changes in steps", "dt (ms)"]
     return "\n".join([
         "## Changing links: the relinking neighbour search per step",
         "",
