@@ -194,13 +194,16 @@ def _pairs_mask(pairs, n):
     return m[iu, ju]
 
 
-@pytest.mark.parametrize("seed", range(10))
+# Ten paper networks; the reference loop builds a Network at every change (thousands per run),
+# so seven of them run with the slow tests.
+@pytest.mark.parametrize("seed", [*range(3), *(pytest.param(s, marks=pytest.mark.slow) for s in range(3, 10))])
 def test_kernel_against_the_plain_numpy_loop(seed):
     net = ll.random_geometric_network(100, seed=seed)
     leaders = ll.select_leaders(net, 5, "kmeans", seed=seed)
     every = 1 if seed % 2 else 3
     steps, sets = _reference(net, leaders, radius=3.0, every=every)
-    r = ll.simulate(net, leaders, model="euler", radius=3.0, relink_every=every, record_every=1)
+    r = ll.simulate(net, leaders, model="euler", radius=3.0, relink_every=every, record_every=1,
+                    max_steps=20000)
     assert r.steps == steps
     frames = r.info["links"]["frames"] if "frames" in r.info["links"] else None
     if r.link_changes:
@@ -209,6 +212,8 @@ def test_kernel_against_the_plain_numpy_loop(seed):
             assert np.array_equal(_pairs_mask(got, net.n), want)
         changes = sum(int((a != b).sum()) for a, b in zip(sets[:-1], sets[1:]))
         assert r.link_changes == changes
+    else:
+        assert all(np.array_equal(s, sets[0]) for s in sets)
 
 
 def test_hysteresis_flips_an_oscillating_link_once():

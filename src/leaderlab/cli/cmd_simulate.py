@@ -149,7 +149,9 @@ def _simulate(args):
     print(f"rate       {result.rate:.6g} 1/s")
     print(f"max speed  {result.max_speed:.6g} m/s")
     print(f"seed       {seed}")
-    if declared:
+    # A model's observables that this run did not measure (all None: euler with fixed links)
+    # are not listed.
+    if declared and any(result.observables[o.name] is not None for o in declared):
         print(f"measured by {result.model}:")
         width = max(len(o.name) for o in declared)
         values = [_value(result.observables[o.name], o) for o in declared]
