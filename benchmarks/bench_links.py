@@ -8,8 +8,10 @@ rebuilt when the links change. Baselines timed in the same run: the same loop ne
 (the linear step on fixed links, the static loop's arithmetic), scipy's ``cKDTree`` built and
 queried (``query_pairs``) every step, and numpy's all pairwise distances every step (up to
 1,000 agents). ``cell list`` is one full search by our cell list (the cost of a Verlet
-rebuild). Every per-step time is the minimum over 3 blocks of steps, so preemption on a busy
-machine inflates neither side.
+rebuild). Every per-step time is this process's CPU time (``time.process_time``; all of it is
+single-threaded), the minimum over 3 blocks of steps: on a machine shared by many programs wall
+time measures the share of a core we got, not the code. The blocks are the run's first steps
+(from t = 0), where the followers move fastest and the links change most.
 
     python benchmarks/bench_links.py [--quick]
 """
@@ -75,9 +77,9 @@ def _loop(net, leaders, relink_every):
 def _per_step(fn, steps, repeat=3):
     best = np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn(steps)
-        best = min(best, (time.perf_counter() - t0) / steps)
+        best = min(best, (time.process_time() - t0) / steps)
     return best
 
 

@@ -201,10 +201,12 @@ def test_kernel_against_the_plain_numpy_loop(seed):
     net = ll.random_geometric_network(100, seed=seed)
     leaders = ll.select_leaders(net, 5, "kmeans", seed=seed)
     every = 1 if seed % 2 else 3
-    steps, sets = _reference(net, leaders, radius=3.0, every=every)
+    # error 1 cm: the runs meet the criterion within a few thousand steps, so that the stopping
+    # rule is compared too, and the frames recorded at every step stay small.
+    steps, sets = _reference(net, leaders, radius=3.0, every=every, error=1e-2)
     r = ll.simulate(net, leaders, model="euler", radius=3.0, relink_every=every, record_every=1,
-                    max_steps=20000)
-    assert r.steps == steps
+                    error=1e-2, max_steps=20000)
+    assert r.steps == steps and r.converged == (steps < 20000)
     frames = r.info["links"]["frames"] if "frames" in r.info["links"] else None
     if r.link_changes:
         assert len(frames) == len(sets)
