@@ -37,7 +37,7 @@ from ..experiments._summaries import summarize
 from . import plot
 from ._rows import rate_model, role_models, role_rows
 
-__all__ = ["FigureRecord", "build_figures", "build_body_figures", "feasible_summary", "PAPER_FIGURES"]
+__all__ = ["FigureRecord", "build_figures", "build_body_figures", "feasible_summary", "redraw_network", "PAPER_FIGURES"]
 
 # name: (kind, methods, role (None: the rate), caption)
 PAPER_FIGURES = {
@@ -215,6 +215,19 @@ def _gap_figure(optimality, out_dir, formats):
     return rec
 
 
+def redraw_network(cfg, rows):
+    """``(k, rows, seed, net)``: k = 5 if ``rows`` (one repetition's) have it, else their middle
+    k; the rows of that k; their network's seed, and the network redrawn from the config."""
+    from ..experiments._config import make_network
+
+    ks = sorted(int(k) for k in rows["k"].unique())
+    k = 5 if 5 in ks else ks[len(ks) // 2]
+    rows = rows[rows["k"] == k]
+    seed = rows["network_seed"].dropna()
+    seed = int(seed.iloc[0]) if len(seed) else None
+    return k, rows, seed, make_network(cfg["network"], seed=seed)
+
+
 def _network_figure(results, run_info, out_dir, formats):
     rec = FigureRecord(name="network", caption="")
     cfg = (run_info or {}).get("config") or {}
@@ -224,15 +237,8 @@ def _network_figure(results, run_info, out_dir, formats):
     reps = sorted(results["repetition"].unique())
     rep = int(reps[0])
     rows = results[results["repetition"] == rep]
-    ks = sorted(int(k) for k in rows["k"].unique())
-    k = 5 if 5 in ks else ks[len(ks) // 2]
-    rows = rows[rows["k"] == k]
     try:
-        from ..experiments._config import make_network
-
-        seed = rows["network_seed"].dropna()
-        seed = int(seed.iloc[0]) if len(seed) else None
-        net = make_network(cfg["network"], seed=seed)
+        k, rows, seed, net = redraw_network(cfg, rows)
     except Exception as exc:  # the picture is optional: say why it is missing
         rec.skipped = f"could not redraw the network: {exc}"
         return rec

@@ -112,7 +112,7 @@ def links_figure(results, run_info, out_dir, formats=("png", "svg"), *, model="s
     keeps no rate samples). A :class:`~leaderlab.report._figures.FigureRecord`."""
     import json
 
-    from ._figures import FigureRecord, _new_figure, _save
+    from ._figures import FigureRecord, _new_figure, _save, redraw_network
 
     rec = FigureRecord(name="links_rate", caption="")
     cfg = (run_info or {}).get("config") or {}
@@ -122,15 +122,8 @@ def links_figure(results, run_info, out_dir, formats=("png", "svg"), *, model="s
         rec.skipped = f"no network configuration or no {model} rows in the run"
         return rec
     rows = rows[rows["repetition"] == rows["repetition"].min()]
-    ks = sorted(int(k) for k in rows["k"].unique())
-    k = 5 if 5 in ks else ks[len(ks) // 2]
-    rows = rows[rows["k"] == k]
     try:
-        from ..experiments._config import make_network
-
-        seed = rows["network_seed"].dropna()
-        seed = int(seed.iloc[0]) if len(seed) else None
-        net = make_network(cfg["network"], seed=seed)
+        k, rows, seed, net = redraw_network(cfg, rows)
     except Exception as exc:  # the picture is optional: say why it is missing
         rec.skipped = f"could not redraw the network: {exc}"
         return rec
