@@ -206,7 +206,7 @@ def test_kernel_against_the_plain_numpy_loop(seed):
     steps, sets = _reference(net, leaders, radius=3.0, every=every, error=1e-2)
     r = ll.simulate(net, leaders, model="euler", radius=3.0, relink_every=every, record_every=1,
                     error=1e-2, max_steps=20000)
-    assert r.steps == steps and r.converged == (steps < 20000)
+    assert r.steps == steps and (r.status in ("converged", "disconnected")) == (steps < 20000)
     frames = r.info["links"]["frames"] if "frames" in r.info["links"] else None
     if r.link_changes:
         assert len(frames) == len(sets)
@@ -316,3 +316,19 @@ def test_simulate_json_with_links(tmp_path):
     out = json.loads(p.stdout)
     r = ll.simulate(net, [0, 5], model="euler", radius=3.0)
     assert out["steps"] == r.steps and out["link_changes"] == r.link_changes
+
+
+def test_a_network_that_densifies_until_the_step_is_unstable_says_so():
+    # Followers bunching near their limits link to many more neighbours: on this network's final
+    # links dt * lambda_max(L_FF) is 2.8 (1.07 at t = 0), so the capped speeds chatter about
+    # the limit and the run cannot meet the criterion.
+    net = ll.random_geometric_network(100, seed=3)
+    leaders = ll.select_leaders(net, 5, "kmeans", seed=0)
+    r = ll.simulate(net, leaders, model="saturated", radius=3.0, max_steps=60000)
+    u, v, w = r.info["links"]["final_edges"]
+    lap = ll.Network(sp.csr_array(sp.coo_array((np.r_[w, w], (np.r_[u, v], np.r_[v, u])), shape=(100, 100)))).laplacian
+    f = np.setdiff1d(np.arange(100), leaders)
+    lam_max = np.linalg.eigvalsh(lap.toarray()[np.ix_(f, f)])[-1]
+    assert 1e-3 * lam_max >= 2.0
+    assert r.status == "max_steps" and "unstable on the final network" in r.reason
+    assert f"{1e-3 * lam_max:.6g}" in r.reason

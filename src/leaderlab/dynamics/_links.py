@@ -306,6 +306,11 @@ def run_moving(problem, *, static, mode, v_max, check_stability, radius, hystere
         reason = f"criterion not met within max_steps == {problem.max_steps} steps"
         if lost:
             reason += f" ({lost} follower{'s' if lost != 1 else ''} cut off from every leader at the end)"
+        if followers.size <= DENSE_RATE_MAX and dt * state.lam_max >= 2.0:
+            # Followers that bunch up link to many more neighbours: on the final network the step
+            # is unstable, and capped speeds chatter about the limit instead of converging.
+            reason += (f"; the step is unstable on the final network (dt * lambda_max(L_FF) = "
+                       f"{dt * state.lam_max:.6g} >= 2; lower dt)")
     converged = status == CONVERGED
     return dict(converged=converged, time=total * dt if converged else math.inf, steps=int(total),
                 rate=rate0, final_state=x.copy(), max_speed=float(np.sqrt(top[0])), status=status,

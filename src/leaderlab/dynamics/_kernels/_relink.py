@@ -350,6 +350,9 @@ def moving_steps(x, buf, followers, leader_mask, target, dt, error, use_norm, n_
     ``blown``: the squared errors passed 1e200 (a diverging step)."""
     w_ip, w_ix, w_d, l_ip, l_ix, l_d = links
     ci, cj, cw, flags, xb = cand
+    # The flags are swapped with a scratch array that the next change overwrites: a copy, so
+    # that the caller's ``cand`` (its snapshot to step a stretch again) stays as it was.
+    flags = flags.copy()
     b_ip, b_ix, b_d = base
     n = x.shape[0]
     nf = followers.size
