@@ -3,6 +3,7 @@ data against the runs' own samples."""
 
 import numpy as np
 import pandas as pd
+import pytest
 
 import leaderlab as ll
 from leaderlab.report._links import lost_share, plot_rate_over_time, prediction_share, rate_over_time
@@ -84,7 +85,5 @@ def test_reproduce_runs_the_links_study_full_and_quick():
     full, quick = preset("links"), preset("links-quick")
     assert set(full["models"]) == set(quick["models"]) and quick["repetitions"] < full["repetitions"]
     assert full["repetitions"] >= 30
-    import pytest
-
     with pytest.raises(LeaderlabError, match="tiny-quick"):
         study_preset("tiny", quick=True)
