@@ -123,7 +123,15 @@ def test_old_file_resumes_under_its_config(tmp_path):
     before = read_results(path, migrate=False)
     summary = run_sweep(load_config(DATA / "schema2.toml"), path, executor="serial", quiet=True)
     assert summary["tasks_computed"] == 0 and summary["finished"] and _version(path) == "3"
-    pd.testing.assert_frame_equal(read_results(path), before)
+    after = read_results(path)
+    # The stored rows are unchanged; observables the models declare since the file was written
+    # (the changing links' of euler and saturated) are declared by the resume, columns without
+    # a value.
+    from leaderlab.dynamics._links import LINK_OBSERVABLES
+
+    extra = [c for c in after.columns if c not in before.columns]
+    assert sorted(extra) == sorted(o.name for o in LINK_OBSERVABLES) and after[extra].isna().all().all()
+    pd.testing.assert_frame_equal(after[list(before.columns)], before)
 
 
 def test_compare_results_reads_old_and_new_files_alike(tmp_path, capsys):
