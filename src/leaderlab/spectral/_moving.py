@@ -60,7 +60,7 @@ def pair_weights(key, n, i, j):
     Examples
     --------
     >>> w = pair_weights(7, 10, [1, 4], [4, 1])
-    >>> bool(w[0] == w[1]) and 0 < w[0] <= 50
+    >>> bool(w[0] == w[1] and 0 < w[0] <= 50)
     True
     """
     i = np.asarray(i, dtype=np.int64)
