@@ -196,11 +196,16 @@ def test_one_row_per_task_per_simulation_and_long_measurements(tmp_path):
     assert ("bodies", "feasible", "observable", "", "bool", 0) in declared
     df = read_results(path)
     # A column per measurement present or declared: "missing" is neither.
-    assert list(df.columns) == list(CORE_COLUMNS) + ["spread"]
+    # euler declares the changing links' observables (None with fixed links): columns too.
+    from leaderlab.dynamics._links import LINK_OBSERVABLES
+
+    links = [o.name for o in LINK_OBSERVABLES]
+    assert [c for c in df.columns if c not in links] == list(CORE_COLUMNS) + ["spread"]
+    assert set(links) <= set(df.columns) and df[links].isna().all().all()
     assert df["spread"].tolist() == [2.5, 2.5]
     assert df["feasible"].tolist() == [False, None] and df["contacts"].tolist()[0] == 7
     assert df["status"].tolist() == ["settled", "converged"]
-    assert {d["name"] for d in df.attrs["declarations"]} == set(BODY_COLUMNS)
+    assert {d["name"] for d in df.attrs["declarations"]} == set(BODY_COLUMNS) | set(links)
 
 
 def test_a_migration_that_fails_leaves_the_old_file_as_it_was(tmp_path, monkeypatch):
