@@ -21,7 +21,8 @@ ROOT = Path(leaderlab.__file__).parent
 #: own part. selection and dynamics are one stage, experiments and webots another: neither of a
 #: pair imports the other.
 STAGES = {
-    "_errors": 0, "_lazy": 0, "_version": 0, "_threads": 0,
+    "_errors": 0, "_lazy": 0, "_version": 0, "_threads": 0, "_jit": 0,
+    "_files": 0.25,  # paths that are not what they seem; raises _errors' LeaderlabError
     "_paper": 0,  # the paper's facts: plain constants, imports nothing
     "_plugins": 0.5,  # entry points of other packages; raises _errors' LeaderlabError
     "_declare": 0.5,  # the vocabulary of declarations; raises _errors' LeaderlabError
@@ -170,7 +171,9 @@ def test_the_checks_catch_a_backward_import_and_a_cycle(tmp_path):
         "leaderlab.selection._local_search"}
     assert any("leaderlab.network._network (stage network) imports leaderlab.dynamics._simulate" in v
                for v in layering_violations(graph))
-    assert ["leaderlab.selection._local_search", "leaderlab.selection._registry"] in cycles(graph)
+    # The cycle holds both (and whatever else _local_search reaches that imports _registry).
+    assert any({"leaderlab.selection._local_search", "leaderlab.selection._registry"} <= set(c)
+               for c in cycles(graph))
 
 
 @pytest.mark.parametrize("source, expected", [

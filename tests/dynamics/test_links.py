@@ -332,3 +332,58 @@ def test_a_network_that_densifies_until_the_step_is_unstable_says_so():
     assert 1e-3 * lam_max >= 2.0
     assert r.status == "max_steps" and "unstable on the final network" in r.reason
     assert f"{1e-3 * lam_max:.6g}" in r.reason
+
+
+# Changing links with moving leaders, an acceleration bound or a formation are refused before any
+# work, in one line naming both options: the relinking loop does none of these (yet), and no
+# option may be silently ignored.
+COMBINED = [("euler", {"leader_velocity": (0.05, 0.0)}, "leader_velocity"),
+            ("euler", {"leader_path": lambda t: np.zeros((1, 2))}, "leader_path"),
+            ("saturated", {"waypoints": {0: [[1.0, 1.0]]}, "leader_speed": 0.1}, "waypoints"),
+            ("saturated", {"accel_max": 1.0}, "accel_max"),
+            ("euler", {"formation": "initial"}, "formation"),
+            ("saturated", {"formation": "grid"}, "formation")]
+
+
+@pytest.mark.parametrize("model, extra, what", COMBINED)
+def test_links_with_motion_or_formation_are_refused(model, extra, what, monkeypatch):
+    from leaderlab.dynamics import _kernels
+
+    net = ll.random_geometric_network(20, seed=1)
+
+    def never(*a, **k):
+        raise AssertionError("stepped")
+
+    monkeypatch.setattr(_kernels._relink, "moving_steps", never)
+    with pytest.raises(LeaderlabError, match=f"radius == 3.0 .*and {what} cannot be combined") as exc:
+        ll.simulate(net, [0], model=model, radius=3.0, **extra)
+    assert "\n" not in str(exc.value)
+    # Without radius both run as before; accel_max = inf is no bound, so it combines.
+    assert ll.simulate(net, [0], model=model, max_steps=5, **extra).steps <= 5
+    assert ll.simulate(net, [0], model="saturated", radius=3.0, accel_max=np.inf, max_steps=5).steps <= 5
+
+
+@pytest.mark.parametrize("flags, what", [(["--model", "euler", "--leader-velocity", "0.05,0"], "leader_velocity"),
+                                         (["--model", "saturated", "--accel-max", "1"], "accel_max"),
+                                         (["--model", "euler", "--formation", "initial"], "formation")])
+def test_links_with_motion_or_formation_one_line_exit_2(tmp_path, flags, what):
+    import subprocess
+    import sys
+
+    path = tmp_path / "net.npz"
+    ll.save_network(ll.random_geometric_network(20, seed=1), path)
+    p = subprocess.run([sys.executable, "-m", "leaderlab", "simulate", str(path), "--leaders", "0",
+                        "--radius", "3", *flags], capture_output=True, text=True)
+    assert p.returncode == 2, p.stderr
+    err = p.stderr.strip()
+    assert "radius" in err and what in err and len(err.splitlines()) == 1 and "Traceback" not in err
+
+
+def test_a_config_with_links_and_a_formation_is_refused(tmp_path):
+    from leaderlab.experiments._config import load_config
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('formation = "initial"\nks = [1]\n[network]\ngenerator = "random_geometric"\nn = 20\n'
+                   '[methods.max_degree]\n[models.euler]\nradius = 3.0\n')
+    with pytest.raises(LeaderlabError, match="models.euler: radius == 3.0 .*and formation cannot be combined"):
+        load_config(cfg)

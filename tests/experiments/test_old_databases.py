@@ -124,13 +124,15 @@ def test_old_file_resumes_under_its_config(tmp_path):
     summary = run_sweep(load_config(DATA / "schema2.toml"), path, executor="serial", quiet=True)
     assert summary["tasks_computed"] == 0 and summary["finished"] and _version(path) == "3"
     after = read_results(path)
-    # The stored rows are unchanged; observables the models declare since the file was written
-    # (the changing links' of euler and saturated) are declared by the resume, columns without
-    # a value.
+    # The resumed run declares today's observables of its models (euler's and saturated's lag
+    # behind moving leaders, issue 22, and changing links, issue 23): columns with nothing
+    # measured; the rest as before.
     from leaderlab.dynamics._links import LINK_OBSERVABLES
 
-    extra = [c for c in after.columns if c not in before.columns]
-    assert sorted(extra) == sorted(o.name for o in LINK_OBSERVABLES) and after[extra].isna().all().all()
+    new = [c for c in after.columns if c not in before.columns]
+    allowed = {"lag_max", "lag_mean", "tracking_time", "tracking_error"} | {o.name for o in LINK_OBSERVABLES}
+    assert set(new) <= allowed and {o.name for o in LINK_OBSERVABLES} <= set(new)
+    assert after[new].isna().all().all()
     pd.testing.assert_frame_equal(after[list(before.columns)], before)
 
 

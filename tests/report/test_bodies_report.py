@@ -20,8 +20,8 @@ def _bodies_results(settle_means, *, seed=0):
     """Saturated rows where k-means is best and max degree worst (the paper's claims 1 and 3),
     and physical rows whose settle times have the given means."""
     sat = {(m, "saturated"): t for m, t in zip(FAST, (40.0, 60.0, 41.0, 30.0, 42.0))}
-    df = synthetic_results(sat, ks=[1, 2, 3], repetitions=6, seed=seed)
-    phys = synthetic_results({(m, "physical"): settle_means[m] for m in FAST}, ks=[1, 2, 3], repetitions=6,
+    df = synthetic_results(sat, ks=[1, 2, 3], repetitions=12, seed=seed)
+    phys = synthetic_results({(m, "physical"): settle_means[m] for m in FAST}, ks=[1, 2, 3], repetitions=12,
                              seed=seed + 1)
     phys["settle_time"] = phys["time"]
     phys["time"] = math.inf
@@ -79,7 +79,8 @@ def test_the_bodies_time_is_the_settle_time_or_a_first_definition_1_time():
             assert new_part.counts == old_part.counts and new_part.status == old_part.status
             for c_new, c_old in zip(new_part.cells, old_part.cells):
                 assert c_new["model"] == "physical" and c_old["model"] == "saturated"
-                assert {**c_new, "model": None} == {**c_old, "model": None}
+                drop = {"model": None, "question": None}  # the question objects are not the same objects
+                assert {**c_new, **drop} == {**c_old, **drop}
 
 
 def test_claims_with_bodies_follow_the_settle_times():
@@ -117,9 +118,77 @@ def test_feasible_fraction_and_its_interval():
     df = _bodies_results({m: 50.0 for m in FAST})
     mask = (df["model"] == "physical") & (df["method"] == "kmeans") & (df["k"] == 1)
     idx = df.index[mask]
+    df = df.drop(idx[6:])  # six runs in the cell
     df.loc[idx[:3], "feasible"] = True
     s = feasible_summary(df, model="physical")
     row = s[(s["method"] == "kmeans") & (s["k"] == 1)].iloc[0]
     assert row["n"] == 6 and row["mean"] == pytest.approx(0.5)
     # Wilson interval for 3 of 6 at 95%: 0.1876 .. 0.8124.
     assert row["ci_low"] == pytest.approx(0.18761, abs=1e-4) and row["ci_high"] == pytest.approx(0.81239, abs=1e-4)
+
+
+def _with_avoidance(push_means, avoid_means, *, feasible_rate=None):
+    """Bodies rows twice: ``physical`` (pushing) and ``physical_avoid`` with other settle means;
+    optionally feasible_rate rows (settle time ``feasible_rate`` s on every network) in both."""
+    import pandas as pd
+
+    df = _bodies_results(push_means)
+    avoid = _bodies_results(avoid_means, seed=7)
+    avoid = avoid[avoid["model"] == "physical"].assign(model="physical_avoid")
+    df = pd.concat([df, avoid], ignore_index=True)
+    if feasible_rate is not None:
+        extra = df[(df["method"] == "kmeans") & df["model"].isin(["physical", "physical_avoid", "saturated"])].copy()
+        extra["method"] = "feasible_rate"
+        extra.loc[extra["model"] != "saturated", "settle_time"] = feasible_rate
+        extra.loc[extra["model"] != "saturated", "feasible"] = True
+        df = pd.concat([df, extra], ignore_index=True)
+    df["status"] = "converged"
+    return df
+
+
+def test_every_body_model_is_checked_and_a_changed_verdict_depends_on_pushing(tmp_path):
+    from leaderlab.report._bodies import body_roles
+
+    # Pushing bodies reverse the ranking; with avoidance the points' ranking comes back.
+    push = {"random": 50.0, "max_degree": 20.0, "average_degree": 51.0, "kmeans": 90.0, "greedy": 52.0}
+    avoid = {"random": 80.0, "max_degree": 120.0, "average_degree": 81.0, "kmeans": 60.0, "greedy": 82.0}
+    df = _with_avoidance(push, avoid)
+    roles = body_roles(df)
+    assert [(r.model, r.time) for r in roles] == [("physical", "settle_time"), ("physical_avoid", "settle_time")]
+    pushed = {n: b.status for n, _, _, b in bodies_claims(df)}
+    avoided = {n: b.status for n, _, _, b in bodies_claims(df, body=roles[1])}
+    assert pushed == {1: "does not hold", 2: "holds", 3: "does not hold"}
+    assert avoided == {1: "holds", 2: "holds", 3: "holds"}
+    write_report(df, tmp_path, run_info={"config": {}}, network=False)
+    md = (tmp_path / "report.md").read_text()
+    assert md.count("`physical_avoid`: holds (depends on how hard a stalled robot pushes)") == 2
+    assert md.count("the same with `physical_avoid`") == 1
+    assert "claim 1 does not hold, with `physical_avoid` holds (points: holds)" in md
+
+
+def test_feasible_rate_against_the_paper_methods_by_paired_ratios():
+    from leaderlab.report._bodies import feasibility_table, feasible_rate_table
+    from leaderlab.report._decisions import CONTRADICTED, SUPPORTED, UNDECIDED
+
+    push = {"random": 50.0, "max_degree": 20.0, "average_degree": 51.0, "kmeans": 90.0, "greedy": 52.0}
+    df = _with_avoidance(push, push, feasible_rate=35.0)
+    rows = feasible_rate_table(df)
+    assert [(m, k) for m, k, *_ in rows] == [(mod, k) for mod in ("physical", "physical_avoid") for k in (1, 2, 3)]
+    n_networks = df["repetition"].nunique()
+    for model, k, ran, usable, conv, recs in rows:
+        assert ran == usable == n_networks
+        mine = df[(df["model"] == model) & (df["k"] == k) & (df["method"] == "feasible_rate")]
+        for method, q in recs.items():
+            other = df[(df["model"] == model) & (df["k"] == k) & (df["method"] == method)]
+            rec = q.records()[0]
+            # The ratio of the paired means, from the rows themselves.
+            assert rec["ratio"] == pytest.approx(mine["settle_time"].astype(float).mean()
+                                                 / other["settle_time"].astype(float).mean())
+            assert rec["low"] <= rec["ratio"] <= rec["high"] and rec["n"] == n_networks
+            # Decided by the 90% interval of the ratio (one-sided 5%), undecided where it holds 1.
+            assert q.outcome == (SUPPORTED if rec["high"] < 1 else CONTRADICTED if rec["low"] > 1 else UNDECIDED)
+    # max degree (20 s) is faster than feasible_rate's 35 s; k-means' 90 s slower.
+    assert rows[0][5]["max_degree"].outcome == CONTRADICTED and rows[0][5]["kmeans"].outcome == SUPPORTED
+    feas = {(k, m): (a, f, t) for k, m, a, f, t, _ in feasibility_table(df)}
+    N = n_networks
+    assert feas[(1, "feasible_rate")] == (N, N, N) and feas[(1, "kmeans")] == (N, 0, N)

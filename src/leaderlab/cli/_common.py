@@ -7,7 +7,8 @@ import math
 
 from .._errors import LeaderlabError
 
-__all__ = ["leader_list", "load", "print_json", "to_jsonable", "chosen_leaders", "parse_options"]
+__all__ = ["leader_list", "load", "print_json", "to_jsonable", "chosen_leaders", "parse_options",
+           "add_formation_arguments", "formation_arguments"]
 
 
 def leader_list(text):
@@ -37,6 +38,62 @@ def parse_options(items, declared=None):
         except ValueError:
             out[key] = value
     return decode_json_options(declared, out) if declared is not None else out
+
+
+_SHAPES = ("initial", "grid", "circle")  # dynamics._formation.SHAPES, without importing numpy here
+
+
+def add_formation_arguments(p, what="the followers"):
+    """``--formation``, ``--spacing``, ``--shift`` and ``--rotation`` (read by
+    :func:`formation_arguments`)."""
+    p.add_argument("--formation", metavar="SHAPE|OFFSETS",
+                   help=f"{what} keep a shape: {', '.join(_SHAPES)}, a .npy file or a JSON array of (n, 2) "
+                   "offsets in m (default none: the paper's protocol)")
+    p.add_argument("--spacing", type=float, default=None, help="grid and circle: distance between slots, m (default 0.25)")
+    p.add_argument("--shift", metavar="DX,DY", default=None,
+                   help="the formation task: leaders at the formation translated by DX,DY m (write --shift=-5,0 "
+                   "for a negative DX), followers from their spread initial layout")
+    p.add_argument("--rotation", type=float, default=None, help="the formation task: the goal rotated by this, rad")
+
+
+def formation_arguments(args):
+    """``simulate``'s ``formation``, ``shift`` and ``rotation`` from :func:`add_formation_arguments`'
+    arguments (an empty dict without ``--formation``); bad values are one-line errors."""
+    if args.formation is None:
+        if args.spacing is not None or args.shift is not None or args.rotation is not None:
+            raise LeaderlabError("--spacing, --shift and --rotation need --formation")
+        return {}
+    text = args.formation
+    if text in _SHAPES:
+        formation = text if args.spacing is None else {"shape": text, "spacing": args.spacing}
+    else:
+        if args.spacing is not None:
+            raise LeaderlabError("--spacing applies to --formation grid or circle")
+        if text.lstrip().startswith("["):
+            try:
+                formation = json.loads(text)
+            except ValueError as exc:
+                raise LeaderlabError(f"--formation is not a JSON array of offsets: {exc}") from None
+        elif text.endswith(".npy"):
+            import numpy as np
+
+            try:
+                formation = np.load(text, allow_pickle=False)
+            except (OSError, ValueError) as exc:
+                raise LeaderlabError(f"--formation {text!r}: cannot read the offsets: {exc}") from None
+        else:
+            raise LeaderlabError(f"--formation == {text!r}: must be one of {', '.join(_SHAPES)}, a .npy file or "
+                                 "a JSON array of (n, 2) offsets")
+    shift = None
+    if args.shift is not None:
+        try:
+            shift = tuple(float(v) for v in args.shift.split(","))
+        except ValueError:
+            raise LeaderlabError(f"--shift == {args.shift!r}: must be two finite numbers DX,DY in m") from None
+        if len(shift) != 2 or not all(math.isfinite(v) for v in shift):
+            raise LeaderlabError(f"--shift == {args.shift!r}: must be two finite numbers DX,DY in m")
+    rotation = 0.0 if args.rotation is None else args.rotation
+    return {"formation": formation, "shift": shift, "rotation": rotation}
 
 
 def chosen_leaders(net, args):
@@ -124,17 +181,27 @@ def positive_float(text):
 def atomic_output(path):
     """Yield a temporary path beside ``path``; rename it to ``path`` when the block succeeds,
     remove it otherwise (a full disk then leaves nothing half-written, and an existing file as
-    it was). The file gets the mode the umask gives new files."""
+    it was). The file gets the mode the umask gives new files. A symbolic link is written
+    through; a FIFO or a character device gets the finished bytes written into it, never
+    replaced by a regular file (:func:`leaderlab._files.replace_target`)."""
     import os
     import tempfile
     from pathlib import Path
 
-    path = Path(path)
+    from .._files import copy_into, replace_target, temp_beside
+
+    path, through = replace_target(path)
     directory = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
+    if through:  # a FIFO or a device: the finished file is copied into it, from a private temporary
+        directory = Path(tempfile.gettempdir())
+    fd, tmp = temp_beside(path, directory)
     os.close(fd)
     try:
         yield tmp
+        if through:
+            copy_into(tmp, path)
+            os.unlink(tmp)
+            return
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
@@ -158,6 +225,9 @@ def check_output_path(path, *, figure=False):
         raise LeaderlabError(f"cannot write {str(path)!r}: directory {str(parent)!r} does not exist")
     if path.is_dir():
         raise LeaderlabError(f"cannot write {str(path)!r}: it is a directory")
+    from .._files import replace_target
+
+    replace_target(path)  # a block device or a socket: refused before any work
     if figure:
         from matplotlib.figure import Figure
 

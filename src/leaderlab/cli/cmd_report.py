@@ -24,6 +24,12 @@ def register(sub):
     p.add_argument("--bodies", default=None, metavar="DB",
                    help="a results database with the model that plays bodies (physical; paper-bodies) for the "
                    "section 'With bodies'")
+    p.add_argument("--formations", default=None, metavar="DB",
+                   help="a results database of the formation task (paper-formations) for the section 'With "
+                   "bodies, keeping the shape'")
+    p.add_argument("--motion", default=None, metavar="DB",
+                   help="a results database of beyond-paper-motion for the section 'Leaders that move, robots "
+                   "with inertia'")
     p.add_argument("--formats", default="png,svg", type=_formats,
                    help="comma-separated figure formats (default png,svg; png is always written)")
     add_role_option(p)
@@ -79,12 +85,28 @@ def print_outcome(out):
     for n, _, points, bodies in out.get("bodies_claims") or []:
         print(f"  claim {n} with bodies: {bodies.status if bodies else 'not evaluable'} "
               f"(points: {points.status if points else 'not evaluable'})")
+    for setting, claims in (out.get("motion_claims") or {}).items():
+        print(f"  {setting}: " + ", ".join(f"claim {c.number} {c.status}" for c in claims))
 
 
 def _report(args):
+    from pathlib import Path
+
+    from ..experiments._progress import say
     from ..report._reproduce import report_from_db
 
+    bodies = args.bodies
+    beside = Path(args.db).parent / "bodies.sqlite"
+    if bodies is None and Path(args.db).name != "bodies.sqlite" and beside.is_file():
+        # reproduce writes the bodies study beside the results: a report of its directory has
+        # the section "With bodies" without being told
+        bodies = str(beside)
+        say(f"the section 'With bodies' from {bodies!r}, found beside the database (--bodies DB for another)")
     out = report_from_db(args.db, args.out, network=not args.no_network, formats=args.formats,
-                         bodies_db=args.bodies, roles=roles_of(args))
+                         bodies_db=bodies, roles=roles_of(args), formations_db=args.formations,
+                         motion_db=args.motion)
     print_outcome(out)
+    if not out.get("bodies_claims"):
+        say("no section 'With bodies': the database has no rows of the model that plays bodies; "
+            "give --bodies DB (the paper-bodies study, DIR/bodies.sqlite of reproduce)")
     return 0

@@ -29,8 +29,12 @@ def register(sub):
     r.add_argument("--workers", type=positive_int, default=None, help="worker processes (default: every core)")
     r.add_argument("--scheduler", default=None, help="dask scheduler address, e.g. tcp://10.0.0.1:8786")
     r.add_argument("--quiet", action="store_true", help="no estimate, progress bar or messages")
+    r.add_argument("--no-formations", action="store_true",
+                   help="skip the formation task (paper-formations, or paper-formations-quick with --quick)")
     r.add_argument("--no-bodies", action="store_true",
                    help="skip the robots-with-bodies study (paper-bodies, or paper-bodies-quick with --quick)")
+    r.add_argument("--no-motion", action="store_true",
+                   help="skip the moving-leaders and inertia study (beyond-paper-motion, or its -quick with --quick)")
     add_role_option(r)
     r.set_defaults(func=_reproduce)
 
@@ -54,7 +58,7 @@ def register(sub):
     a.add_argument("--max-steps", type=positive_int, default=None,
                    help="step budget (default: simulate's 2e6; robots with bodies may never settle)")
     a.add_argument("--fps", type=positive_int, default=20, help="frames per second (default 20)")
-    a.add_argument("--frames", type=positive_int, default=120, help="at most this many frames (default 120)")
+    a.add_argument("--frames", type=positive_int, default=120, help="at most this many frames, 2 to 10000 (default 120)")
     a.add_argument("-o", "--output", required=True, help="output file, .gif or .mp4")
     a.add_argument("--quiet", action="store_true", help="no progress lines")
     a.set_defaults(func=_animate)
@@ -69,9 +73,15 @@ def _reproduce(args):
 
     if args.db:
         check_output_path(args.db)
+    from pathlib import Path
+
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise LeaderlabError(f"--out {args.out!r} is a file; reproduce writes a directory (give a new or "
+                             "existing directory)")
     out = reproduce(args.out, quick=args.quick, db=args.db, preset_name=args.preset, executor=_executor(args),
                     workers=args.workers, scheduler=args.scheduler, quiet=args.quiet, bodies=not args.no_bodies,
-                    roles=roles_of(args))
+                    formations=not args.no_formations,
+                    roles=roles_of(args), motion=not args.no_motion)
     print_outcome(out)
     print(f"results in {out['db']}; total {out['seconds']:.1f} s")
     return 0
@@ -91,6 +101,11 @@ def _animate(args):
     net = load(args.network)
     if net.positions is None:
         raise LeaderlabError(f"network {args.network!r} has no positions to animate")
+    from ..report._animate import check_animation
+
+    # Everything that can be refused is, before the selection and the simulations.
+    check_animation(net.n, model=args.model, path=args.output, max_frames=args.frames,
+                    record_every=args.record_every, max_steps=args.max_steps)
     if args.leaders is not None:
         if args.k is not None:
             raise LeaderlabError("-k goes with --method, not with --leaders")

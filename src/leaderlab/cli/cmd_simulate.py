@@ -2,8 +2,8 @@
 observables its model declares (``OBSERVABLES`` in the model's module), in text or JSON."""
 
 from .._paper import DT, ERROR, MAX_STEPS, SPEED_LIMIT
-from ._common import (check_output_path, chosen_leaders, fresh_seed, integer, leader_list, load, parse_options,
-                      positive_float, positive_int, print_json)
+from ._common import (add_formation_arguments, check_output_path, chosen_leaders, formation_arguments, fresh_seed,
+                      integer, leader_list, load, parse_options, positive_float, positive_int, print_json)
 
 ORDER = 30
 
@@ -65,10 +65,21 @@ def register(sub):
     links.add_argument("--relink-every", type=integer, default=None, help="steps between relinks (default 1)")
     links.add_argument("--link-seed", type=integer, default=None,
                        help="key of the weights of pairs the network does not link (default: a digest of the network)")
+    motion = p.add_argument_group("leaders that move, robots with inertia")
+    motion.add_argument("--leader-velocity", metavar="VX,VY", type=_numbers,
+                        help="every leader moves at this common velocity, m/s (e.g. 0.05,0)")
+    motion.add_argument("--waypoints", metavar="JSON",
+                        help='per-leader waypoints, e.g. \'{"3": [[5, 5], [8, 2]]}\' (with --leader-speed)')
+    motion.add_argument("--leader-speed", type=float, default=None, help="the leaders' speed along --waypoints, m/s")
+    motion.add_argument("--accel-max", type=float, default=None,
+                        help="saturated, double_integrator: acceleration bound, m/s^2 (inf: none)")
+    motion.add_argument("--k-p", type=float, default=None, help="double_integrator: consensus gain k_p (> 0)")
+    motion.add_argument("--k-d", type=float, default=None, help="double_integrator: damping k_d, 1/s (> 0)")
     p.add_argument(
         "--option", action="append", default=[], metavar="KEY=VALUE",
         help="model option, repeatable (the model's OPTIONS; e.g. wheel_accel=20, arena=[0,0,10,10], "
         "anchor_leaders=true); VALUE is read as JSON when it parses, else as a string; inf is infinity")
+    add_formation_arguments(p)
     p.add_argument("--seed", type=int, default=None,
                    help="seed for --method and epuck2 headings, an integer >= 0 (default: fresh entropy, printed)")
     p.add_argument("--json", action="store_true", help="print JSON")
@@ -104,7 +115,9 @@ def _simulate(args):
                 raise LeaderlabError(f"--{name.replace('_', '-')} applies to the models with changing links "
                                      f"(euler, saturated), not {args.model!r}")
             options[name] = value
+    options.update(_motion_options(args, model_options(args.model) or {}))
     options = check_model_options(args.model, options)  # before the network is read
+    shape = formation_arguments(args)
 
     if args.plot:
         check_output_path(args.plot, figure=True)
@@ -119,7 +132,7 @@ def _simulate(args):
     args.seed = seed  # the leaders (--method) and the model draw from the printed seed
     leaders = chosen_leaders(net, args)
     common = dict(model=args.model, error=args.error, dt=args.dt, max_steps=args.max_steps,
-                  criterion=args.criterion, seed=seed, **options)
+                  criterion=args.criterion, seed=seed, **shape, **options)
     result = simulate(net, leaders, **common)
     if args.plot:
         import math
@@ -136,6 +149,8 @@ def _simulate(args):
         "reason": result.reason, "seed": seed, "params": result.params,
     }
     summary.update(result.observables)  # beside the core, one key each, as declared
+    if "formation" in (result.info or {}):
+        summary["formation"] = result.info["formation"]
     if args.json:
         print_json(summary)
         return 0
@@ -149,8 +164,13 @@ def _simulate(args):
     print(f"rate       {result.rate:.6g} 1/s")
     print(f"max speed  {result.max_speed:.6g} m/s")
     print(f"seed       {seed}")
-    # A model's observables that this run did not measure (all None: euler with fixed links)
-    # are not listed.
+    if "formation" in summary:
+        f = summary["formation"]
+        print(f"formation  {f['shape']}" + ("" if f["shift"] is None else
+              f", goal shifted by ({f['shift'][0]:g}, {f['shift'][1]:g}) m, rotated {f['rotation']:g} rad, layout "
+              f"spread by up to {f['spread']:.3g} m, closest goal pair {f['closest']:.3g} m "
+              f"({'at least' if f['feasible'] else 'below'} {f['clearance']:g} m)"))
+    # A run that measured none of them (leaders that did not move, fixed links) prints none.
     if declared and any(result.observables[o.name] is not None for o in declared):
         print(f"measured by {result.model}:")
         width = max(len(o.name) for o in declared)
@@ -161,6 +181,39 @@ def _simulate(args):
     if args.plot:
         print(f"wrote {args.plot}")
     return 0
+
+
+def _numbers(text):
+    import argparse
+
+    try:
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _motion_options(args, declared):
+    """The options of the motion and inertia flags, for models that declare them."""
+    import json
+
+    from .._errors import LeaderlabError
+
+    flags = {"leader_velocity": ("--leader-velocity", args.leader_velocity),
+             "waypoints": ("--waypoints", args.waypoints), "leader_speed": ("--leader-speed", args.leader_speed),
+             "accel_max": ("--accel-max", args.accel_max), "k_p": ("--k-p", args.k_p), "k_d": ("--k-d", args.k_d)}
+    out = {}
+    for name, (flag, value) in flags.items():
+        if value is None:
+            continue
+        if name not in declared:
+            raise LeaderlabError(f"{flag} does not apply to --model {args.model}")
+        if name == "waypoints":
+            try:
+                value = json.loads(value)
+            except ValueError:
+                raise LeaderlabError(f"--waypoints must be JSON such as '{{\"3\": [[5, 5]]}}', got {value!r}") from None
+        out[name] = value
+    return out
 
 
 def _value(value, obs):

@@ -27,6 +27,16 @@ and only when the threshold lies outside ``TAU_MARGIN`` times the worst drift se
 both sides of the stopping step. Otherwise the compiled loop (the plain loop's floating-point
 operations) is run. Either way the step count is the
 plain loop's; ``info["counted_by"]`` says which way it was found.
+
+Leaders that move (``leader_velocity``, ``waypoints`` with ``leader_speed``, ``leader_path``;
+:mod:`._motion`) are stepped by the plain loop with the leaders moved every step (compiled,
+``_kernels/_tracking.py``), bit for bit that loop; the time is Definition 1 against the tracking
+target (the first entry: the deviation from it obeys the static iteration).
+
+Changing links (``radius``, ``hysteresis``, ``relink_every``, ``link_seed``; :mod:`._links`) run
+the relinking loop (``_kernels/_relink.py``). They are refused, before any work, together with
+moving leaders or a formation (one ``LeaderlabError`` line naming both options): neither loop does both yet,
+and neither option is ignored.
 """
 
 import numpy as np
@@ -35,16 +45,25 @@ import scipy.linalg as la
 from .._declare import DIVERGED, Options
 from ..spectral._convergence_rate import convergence_rate
 from ._kernels._linear import CAP_NONE
-from ._links import LINK_OBSERVABLES, LINK_OPTIONS, link_params, run_moving, with_unmeasured
+from ._links import (LINK_OBSERVABLES, LINK_OPTIONS, check_links, formation_refused, link_params, run_moving,
+                     with_unmeasured)
+from ._motion import MOTION_OBSERVABLES, MOTION_OPTIONS, check_motion, leader_motion, motion_params
 from ._stepping import LinearSteps, outcome, run_linear
+from ._tracking import no_motion_observables, run_tracking, without_motion
 
-__all__ = ["run", "plan", "OPTIONS", "CLOSED_FORM_MAX", "band_halfwidth", "OBSERVABLES"]
+__all__ = ["run", "plan", "OPTIONS", "CLOSED_FORM_MAX", "band_halfwidth", "OBSERVABLES", "formation_refused"]
 
-#: The model's options (see :func:`run`).
-OPTIONS = {"method": [Options(("auto", "closed-form", "loop"))], **LINK_OPTIONS}
-#: What the model measures beyond every result's core: with changing links, the links'
-#: (:mod:`._links`; None with fixed links).
-OBSERVABLES = LINK_OBSERVABLES
+#: The model's options (see :func:`run`): the leaders' motion (:mod:`._motion`) and changing
+#: links (:mod:`._links`).
+OPTIONS = {"method": [Options(("auto", "closed-form", "loop"))], **MOTION_OPTIONS, **LINK_OPTIONS}
+#: What the model measures beyond every result's core: the lag behind moving leaders, and with
+#: changing links, the links' (each None when not measured).
+OBSERVABLES = MOTION_OBSERVABLES + LINK_OBSERVABLES
+
+
+def check_options(options, *, n, dt=None, max_steps=None):
+    check_motion(options)
+    check_links(options)
 
 # Above this many followers the O(nf^3) eigendecomposition costs more than stepping.
 CLOSED_FORM_MAX = 2000
@@ -65,7 +84,8 @@ TAU_MARGIN = 5.0
 _U = np.finfo(np.float64).eps / 2
 
 
-def run(problem, *, seed=None, validate_only=False, method="auto", radius=None, hysteresis=0.0,
+def run(problem, *, seed=None, validate_only=False, method="auto", leader_velocity=None,
+        waypoints=None, leader_speed=None, leader_path=None, radius=None, hysteresis=0.0,
         relink_every=1, link_seed=None):
     """Run the ``euler`` model (see the module docstring).
 
@@ -76,9 +96,15 @@ def run(problem, *, seed=None, validate_only=False, method="auto", radius=None, 
         ``CLOSED_FORM_MAX`` and no trajectory is asked for; else the compiled loop.
         "loop" always steps. "closed-form" never falls back (its count may then differ
         from the loop's by a step near the threshold; for studies of that effect).
+    leader_velocity, waypoints, leader_speed, leader_path
+        Leaders that move (:mod:`leaderlab.dynamics._motion`): a common velocity (vx, vy) in
+        m/s, waypoints per leader with their speed, or a callable ``t -> (k, d)`` positions. The
+        run is then the plain loop with the leaders moved every step (compiled,
+        ``dynamics/_kernels/_tracking.py``), its time Definition 1 against the tracking target.
     radius : float or None
         Changing links (:mod:`leaderlab.dynamics._links`): the link range, m; None (default)
-        keeps the network fixed.
+        keeps the network fixed. Not with moving leaders (refused: one loop does not yet move
+        the leaders and relink).
     hysteresis : float
         A link breaks only beyond ``radius + hysteresis`` (m, default 0).
     relink_every : int
@@ -87,32 +113,55 @@ def run(problem, *, seed=None, validate_only=False, method="auto", radius=None, 
         The key of the weights of pairs the initial network does not link (default: a
         digest of the network).
     """
+    motion = dict(leader_velocity=leader_velocity, waypoints=waypoints, leader_speed=leader_speed,
+                  leader_path=leader_path)
     links = link_params(radius, hysteresis, relink_every, link_seed)
-    params = {**_params(method), **links}
+    params = {**_params(method, motion), **links}
     if validate_only:
         return params
-    out = plan(problem, seed=seed, method=method, **links)
+    out = plan(problem, seed=seed, method=method, **motion, **links)
     return run_linear(problem, out) if isinstance(out, LinearSteps) else out
 
 
-def _params(method):
-    return {"method": method}
+def _params(method, motion=None):
+    return {"method": method, **motion_params(motion or {})}
 
 
-def plan(problem, *, seed=None, method="auto", radius=None, hysteresis=0.0, relink_every=1,
-         link_seed=None):
+def plan(problem, *, seed=None, method="auto", leader_velocity=None, waypoints=None, leader_speed=None,
+         leader_path=None, radius=None, hysteresis=0.0, relink_every=1, link_seed=None):
     """What :func:`run` computes, except that when the compiled loop must count the steps, a
     :class:`LinearSteps` request is returned for the caller to step."""
+    motion = dict(leader_velocity=leader_velocity, waypoints=waypoints, leader_speed=leader_speed,
+                  leader_path=leader_path)
     links = link_params(radius, hysteresis, relink_every, link_seed)
-    if radius is None:
-        return with_unmeasured(_plan(problem, method=method, links=links))
+    check_links({**motion, **links})
+    if radius is not None:
+        def static():
+            out = _plan(problem, method=method, links=links)
+            return run_linear(problem, out) if isinstance(out, LinearSteps) else out
 
-    def static():
-        out = _plan(problem, method=method, links=links)
-        return run_linear(problem, out) if isinstance(out, LinearSteps) else out
+        out = run_moving(problem, static=static, mode=CAP_NONE, v_max=np.inf, check_stability=True, **links)
+        out["params"] = {**_params(method), **links}
+        return without_motion(out)
+    moving = leader_motion(problem, motion)
+    if moving is not None:
+        return with_unmeasured(_moving(problem, moving, {**_params(method, motion), **links}))
+    return with_unmeasured(without_motion(_plan(problem, method=method, links=links)))
 
-    out = run_moving(problem, static=static, mode=CAP_NONE, v_max=np.inf, check_stability=True, **links)
-    out["params"] = {**_params(method), **links}
+
+def _moving(problem, motion, params):
+    """A run with moving leaders: the plain loop with the leaders moved (``_tracking``)."""
+    rate = convergence_rate(problem.net, problem.leaders)
+    bound = float(np.max(np.abs(problem.l_ff).sum(axis=1)))  # Gershgorin
+    if problem.dt * bound >= 2.0:
+        lam_max = _lambda_max_sparse(problem.l_ff) if problem.followers.size > 1 else bound
+        if problem.dt * lam_max >= 2.0:
+            out = _unstable(problem, rate, lam_max, params)
+            out["observables"] = no_motion_observables()
+            return out
+    out = run_tracking(problem, motion, order=1, rate=rate)
+    out["params"] = params
+    out["info"]["counted_by"] = "tracking loop"
     return out
 
 
@@ -220,7 +269,9 @@ def band_halfwidth(lam, dt, xscale, error):
     """
     dl = dt * lam
     nf = lam.size
-    iota = float(dl[0]) * error / (np.sqrt(nf) * _U * xscale)
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        # a huge error or coincident states (xscale 0) give iota = inf: far inside the regime
+        iota = float(dl[0]) * error / (np.sqrt(nf) * _U * xscale)
     if dl[0] < RANDOM_REGIME or iota < IOTA_MIN:
         return None
     f = float(np.sqrt(np.sum(1.0 / (dl * (2.0 - dl)))))

@@ -1,7 +1,10 @@
 """Changing links: a network that follows the agents' positions (beyond the paper, which draws its
 network once from the initial positions).
 
-Options (declared once here, part of ``euler``'s and ``saturated``'s ``OPTIONS``):
+Options (declared once here, part of ``euler``'s and ``saturated``'s ``OPTIONS``; refused by
+:func:`check_links`, in one line naming both, together with moving leaders (``leader_velocity``,
+``waypoints``, ``leader_path``), an acceleration bound (``accel_max``) or a formation: the
+relinking loop does none of these yet, and no option is silently ignored):
 
 - ``radius`` (m, > 0, default None): the range of a link. None keeps the network fixed (the
   paper's setting, today's code paths exactly). Given, the links are recomputed from the agents'
@@ -60,7 +63,7 @@ from ._kernels._common import initial_met
 from ._kernels._relink import initial_candidates, laplacian_rows, link_rows, moving_steps
 
 __all__ = ["LINK_OPTIONS", "LINK_DEFAULTS", "LINK_OBSERVABLES", "links_on", "link_params",
-           "unmeasured", "with_unmeasured", "run_moving"]
+           "unmeasured", "with_unmeasured", "run_moving", "check_links", "formation_refused"]
 
 #: The changing links' options (see the module docstring), part of the linear models' OPTIONS.
 LINK_OPTIONS = {
@@ -94,6 +97,34 @@ _NAMES = tuple(o.name for o in LINK_OBSERVABLES)
 # 100 followers); above, the sparse rate and a bound on lambda_max.
 DENSE_RATE_MAX = 2000
 _HIGH = float(WEIGHTS[1])
+
+
+#: The options of other families that the relinking loop does not combine with changing links
+#: (it neither moves leaders nor bounds accelerations): refused together with ``radius``.
+_NOT_WITH_LINKS = ("leader_velocity", "waypoints", "leader_path", "accel_max")
+
+
+def check_links(options):
+    """Refuse changing links together with an option the relinking loop does not follow (moving
+    leaders, an acceleration bound), in one line naming both; never ignore either."""
+    if options.get("radius") is None:
+        return
+    for name in _NOT_WITH_LINKS:
+        v = options.get(name)
+        if v is not None and not (name == "accel_max" and v == math.inf):
+            raise LeaderlabError(f"radius == {options['radius']!r} (changing links) and {name} cannot be "
+                                 f"combined: the relinking loop does not {'bound accelerations' if name == 'accel_max' else 'move leaders'}; "
+                                 f"give one of them")
+
+
+def formation_refused(options):
+    """The models' ``formation_refused`` hook: changing links with a formation are refused (the
+    point models run formations on ``x - d``, and the links follow the true positions ``x``; the
+    relinking loop does not take offsets yet)."""
+    if options.get("radius") is None:
+        return None
+    return (f"radius == {options['radius']!r} (changing links) and formation cannot be combined: the "
+            "relinking loop does not take formation offsets; give one of them")
 
 
 def links_on(options):

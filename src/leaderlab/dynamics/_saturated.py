@@ -12,6 +12,17 @@ Every follower's consensus velocity ``u_i = -(L x)_i`` is capped at ``v_max`` be
 7.536 rad/s = 0.1545 m/s, Webots' E-puck PROTO). ``v_max=inf`` performs exactly the floating
 point operations of ``euler``'s loop.
 
+Leaders that move (``leader_velocity``, ``waypoints`` with ``leader_speed``, ``leader_path``;
+:mod:`._motion`) are bounded by the same ``v_max``; inertia: ``accel_max`` (m/s^2, default
+``inf``, none) bounds how fast a follower's velocity may change, ``||u_i(t) - u_i(t - dt)|| <=
+accel_max dt``, the robots starting at rest. Either runs the tracking loop
+(``_kernels/_tracking.py``); with static leaders and ``accel_max = inf`` the model is exactly
+the loop below.
+
+Changing links (``radius``, ``hysteresis``, ``relink_every``, ``link_seed``; :mod:`._links`) run
+the relinking loop (``_kernels/_relink.py``). They are refused, before any work, together with
+moving leaders, ``accel_max`` or a formation (``formation_refused``): neither loop does both yet, and neither option is ignored.
+
 Convergence time. The run stops at the first step where the criterion holds. That is
 Definition 1's time: while the criterion holds, ``||e||_F <= sqrt(d) error`` and every follower's
 speed is at most ``||L_FF e||_2 <= lambda_max sqrt(d) error``; when this is below ``v_max`` (for
@@ -28,14 +39,17 @@ from .._declare import Interval, Options
 from .._paper import SPEED_LIMIT
 from ..spectral._convergence_rate import convergence_rate
 from ._kernels._linear import CAP_NONE, CAP_NORM, CAP_PER_AXIS
-from ._links import LINK_OBSERVABLES, LINK_OPTIONS, link_params, run_moving, with_unmeasured
+from ._links import (LINK_OBSERVABLES, LINK_OPTIONS, check_links, formation_refused, link_params, run_moving,
+                     with_unmeasured)
+from ._motion import MOTION_OBSERVABLES, MOTION_OPTIONS, check_motion, leader_motion, motion_params
 from ._stepping import LinearSteps, outcome, run_linear
+from ._tracking import run_tracking, without_motion
 
-__all__ = ["run", "plan", "OPTIONS", "V_MAX", "OBSERVABLES"]
+__all__ = ["run", "plan", "OPTIONS", "V_MAX", "OBSERVABLES", "formation_refused"]
 
-#: What the model measures beyond every result's core: with changing links, the links'
-#: (:mod:`._links`; None with fixed links).
-OBSERVABLES = LINK_OBSERVABLES
+#: What the model measures beyond every result's core: the lag behind moving leaders, and with
+#: changing links, the links' (each None when not measured).
+OBSERVABLES = MOTION_OBSERVABLES + LINK_OBSERVABLES
 
 #: The paper's speed limit, m/s (15.4 cm/s, the e-puck2's top speed).
 V_MAX = SPEED_LIMIT
@@ -46,15 +60,26 @@ _CAPS = {"norm": CAP_NORM, "per_axis": CAP_PER_AXIS}
 OPTIONS = {
     "v_max": [Interval(float, 0, math.inf, closed="right", inf=True)],
     "cap": [Options(_CAPS)],
+    "accel_max": [Interval(float, 0, math.inf, closed="right", inf=True)],
+    **MOTION_OPTIONS,
     **LINK_OPTIONS,
 }
 
 
-def _params(v_max, cap):
-    return {"v_max": float(v_max), "cap": cap}
+def check_options(options, *, n, dt=None, max_steps=None):
+    check_motion(options)
+    check_links(options)
 
 
-def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm", radius=None,
+def _params(v_max, cap, accel_max=math.inf, motion=None):
+    out = {"v_max": float(v_max), "cap": cap}
+    if accel_max != math.inf:
+        out["accel_max"] = float(accel_max)
+    return {**out, **motion_params(motion or {})}
+
+
+def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm", accel_max=math.inf,
+        leader_velocity=None, waypoints=None, leader_speed=None, leader_path=None, radius=None,
         hysteresis=0.0, relink_every=1, link_seed=None):
     """Run the ``saturated`` model.
 
@@ -65,9 +90,14 @@ def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm", rad
         ``euler``'s loop).
     cap : {"norm", "per_axis"}
         How the limit applies: to the norm of each follower's velocity, or to each coordinate.
+    accel_max : float
+        The acceleration bound, m/s^2, > 0 (default ``inf``: none); the followers start at rest.
+    leader_velocity, waypoints, leader_speed, leader_path
+        Leaders that move (:mod:`leaderlab.dynamics._motion`), at most ``v_max`` fast.
     radius : float or None
         Changing links (:mod:`leaderlab.dynamics._links`): the link range, m; None (default)
-        keeps the network fixed.
+        keeps the network fixed. Not with moving leaders or ``accel_max`` (refused: one loop does
+        not yet relink and move the leaders or bound the acceleration).
     hysteresis : float
         A link breaks only beyond ``radius + hysteresis`` (m, default 0).
     relink_every : int
@@ -76,27 +106,40 @@ def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm", rad
         The key of the weights of pairs the initial network does not link (default: a
         digest of the network).
     """
+    motion = dict(leader_velocity=leader_velocity, waypoints=waypoints, leader_speed=leader_speed,
+                  leader_path=leader_path)
     links = link_params(radius, hysteresis, relink_every, link_seed)
-    params = {**_params(v_max, cap), **links}
+    params = {**_params(v_max, cap, accel_max, motion), **links}
     if validate_only:
         return params
-    out = plan(problem, seed=seed, v_max=v_max, cap=cap, **links)
+    out = plan(problem, seed=seed, v_max=v_max, cap=cap, accel_max=accel_max, **motion, **links)
     return run_linear(problem, out) if isinstance(out, LinearSteps) else out
 
 
-def plan(problem, *, seed=None, v_max=V_MAX, cap="norm", radius=None, hysteresis=0.0, relink_every=1,
+def plan(problem, *, seed=None, v_max=V_MAX, cap="norm", accel_max=math.inf, leader_velocity=None,
+         waypoints=None, leader_speed=None, leader_path=None, radius=None, hysteresis=0.0, relink_every=1,
          link_seed=None):
     """What :func:`run` computes, with the stepping left to the caller (a :class:`LinearSteps`)."""
+    motion = dict(leader_velocity=leader_velocity, waypoints=waypoints, leader_speed=leader_speed,
+                  leader_path=leader_path)
     links = link_params(radius, hysteresis, relink_every, link_seed)
-    if radius is None:
-        return with_unmeasured(_plan(problem, v_max=v_max, cap=cap, links=links))
-    v = float(v_max)
-    mode = CAP_NONE if np.isinf(v) else _CAPS[cap]
-    out = run_moving(problem, static=lambda: run_linear(problem, _plan(problem, v_max=v_max, cap=cap,
-                                                                        links=links)),
-                     mode=mode, v_max=v, check_stability=False, **links)
-    out["params"] = {**_params(v_max, cap), **links}
-    return out
+    check_links({**motion, **links, "accel_max": accel_max})
+    if radius is not None:
+        v = float(v_max)
+        mode = CAP_NONE if np.isinf(v) else _CAPS[cap]
+        out = run_moving(problem, static=lambda: run_linear(problem, _plan(problem, v_max=v_max, cap=cap,
+                                                                            links=links)),
+                         mode=mode, v_max=v, check_stability=False, **links)
+        out["params"] = {**_params(v_max, cap), **links}
+        return without_motion(out)
+    moving = leader_motion(problem, motion, v_max=float(v_max))
+    if moving is not None or accel_max != math.inf:
+        out = run_tracking(problem, moving, order=1, cap_mode=CAP_NONE if np.isinf(v_max) else _CAPS[cap],
+                           vmax=float(v_max), amax=float(accel_max),
+                           rate=convergence_rate(problem.net, problem.leaders))
+        out["params"] = {**_params(v_max, cap, accel_max, motion), **(moving.params if moving else {}), **links}
+        return with_unmeasured(out)
+    return with_unmeasured(without_motion(_plan(problem, v_max=v_max, cap=cap, links=links)))
 
 
 def _plan(problem, *, v_max, cap, links):

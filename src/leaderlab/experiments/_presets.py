@@ -6,10 +6,20 @@
   ``paper``, so its rows are exactly the corresponding rows of a ``paper`` run.
 - ``paper-extended``: k = 1..9, 30 repetitions, the six methods plus ``kmeans_max_degree``,
   ``agglomerative``, ``spectral`` and ``local_search``.
-- ``paper-bodies``: the paper's networks for k = 1..9, its six methods, 8 repetitions,
-  ``saturated`` and ``physical`` (e-puck2 robots with bodies) on the same networks and leaders.
-- ``paper-bodies-quick``: ``paper-bodies`` with k = 1, 3, 5, 7, 9 and 2 repetitions (for
+- ``paper-bodies``: the paper's networks for k = 3, 6, 9, its six methods and ``feasible_rate``,
+  30 repetitions, ``saturated``, ``physical`` (e-puck2 robots with bodies) and
+  ``physical_avoid`` (the same with collision avoidance) on the same networks and leaders.
+- ``paper-bodies-quick``: ``paper-bodies`` with k = 9 and 10 repetitions (for
   ``reproduce --quick``); its rows are those of ``paper-bodies``.
+- ``paper-formations``: the formation task (the initial shape, spread for bodies, moved 5 m) on
+  the paper's networks for k = 1..9, 30 repetitions, the six methods and both other readings,
+  ``saturated``, ``epuck2``, ``physical`` and ``physical`` with avoidance on the same networks.
+- ``paper-formations-quick``: k = 1, 3, 5, 7, 9, 3 repetitions, without the pushing ``physical``
+  (for ``reproduce --quick``); its rows are those of ``paper-formations``.
+- ``beyond-paper-motion``: leaders that move (5 cm/s, one direction) and followers with
+  inertia (the double integrator at ``k_d = 8``, an acceleration bound), k = 1..9, 30
+  repetitions, the six methods, both readings and ``lag_greedy`` (issue 22).
+- ``beyond-paper-motion-quick``: the same with k = 1, 3, 5, 7, 9 and 2 repetitions.
 - ``tiny``: a smoke test that runs in seconds.
 """
 
@@ -22,8 +32,9 @@ from ._config import load_config
 __all__ = ["PRESETS", "preset", "preset_names", "preset_text", "preset_descriptions"]
 
 # In the order ``leaderlab presets`` lists them.
-PRESETS = ("paper", "paper-quick", "paper-extended", "paper-bodies", "paper-bodies-quick", "links",
-           "links-quick", "tiny")
+PRESETS = ("paper", "paper-quick", "paper-extended", "paper-bodies", "paper-bodies-quick", "paper-formations",
+           "paper-formations-quick", "beyond-paper-motion", "beyond-paper-motion-quick", "links", "links-quick",
+           "tiny")
 
 
 def preset_names():

@@ -63,6 +63,14 @@ the line of centres, followers first; leaders only when two leaders overlap), an
 shift is reported as ``info["initial_shift"]``. When leaders had to move, the limit state is
 that of the moved leaders (``info["leaders_moved_at_start"]``).
 
+Formations
+----------
+With a formation (``simulate(..., formation=...)``, :mod:`.._formation`) the bodies stay where
+they are and the followers' wheels follow the protocol on ``x - d``: each step's row sums less
+the constant ``(L d)_F``; the limit is the formation's. A formation task (``shift``/``rotation``)
+whose goal has two positions closer than ``2 radius + 2 offset + 1 cm`` (bodies could not hold
+them whatever their headings) is not stepped: status ``infeasible``, measured at its start.
+
 Convergence with bodies
 -----------------------
 - ``feasible``: no two limit positions (leaders' positions and the followers' limit, the
@@ -101,16 +109,17 @@ import sys
 
 import numpy as np
 
-from ..._declare import CONVERGED, INFEASIBLE, MAX_STEPS, Boolean, Interval, Numbers, Observable
+from ..._declare import CONVERGED, IMPOSSIBLE, INFEASIBLE, MAX_STEPS, Boolean, Interval, Numbers, Observable
 from ..._declare import SETTLED as SETTLED_STATUS
 from ..._errors import LeaderlabError
 from ...network._validation import check_memory
 from ...spectral._convergence_rate import convergence_rate
 from ...spectral._limit_state import limit_state
 from .._avoidance import AVOIDANCE_DEFAULTS as _AV
-from .._avoidance import AVOIDANCE_OPTIONS, avoidance_info, barrier_of, check_avoidance
+from .._avoidance import AVOIDANCE_OPTIONS, avoidance_info, barrier_of, check_avoidance, safety_distance
 from .._epuck2 import AXLE, OFFSET, ROBOT_OPTIONS, WHEEL_MAX, WHEEL_RADIUS, check_headings, robot_options
 from .._kernels._common import planar_workspace
+from .._kernels._offsets import offset_bias
 from .._stepping import not_converged_reason
 from ._loop import (BUDGET, F_LEAD2, F_MAX_V2, F_MAX_W, F_MIN_D2, F_SQ0, F_SQ1, I_CONTACTS,
                     I_LAST_SAMPLE, I_STEPS, I_STREAK, I_TOUCH, MET, SETTLED, Params, Tracks,
@@ -118,7 +127,7 @@ from ._loop import (BUDGET, F_LEAD2, F_MAX_V2, F_MAX_W, F_MIN_D2, F_SQ0, F_SQ1, 
 from ._pymunk import READ_FIELDS as RF
 from ._pymunk import Engine, engine_read
 
-__all__ = ["run", "limit_feasible", "check_options", "settle_samples", "OPTIONS", "OBSERVABLES", "RADIUS",
+__all__ = ["run", "limit_feasible", "check_options", "formation_positions", "settle_samples", "OPTIONS", "OBSERVABLES", "RADIUS",
            "MASS", "MOMENT", "MU", "GRAVITY", "CONTACT_GAP", "SETTLE_SAMPLE"]
 
 #: What robots with bodies measure beyond every result's core (see "Convergence with bodies").
@@ -232,6 +241,39 @@ def check_options(options, *, n, dt=None, max_steps=None):
         check_memory(32 * slots * n, f"the physical model's settle window ({window} samples of {n} robots)")
 
 
+def impossible_start(centres, radius, arena):
+    """Why the bodies cannot start as separated bodies (a reason), or None.
+
+    An arena smaller than the discs' area over the densest packing's density (pi / sqrt 12), and
+    bodies still overlapping by more than 1% of a diameter after the initial separation (an
+    arena that cannot hold them, or bodies far larger than their spacing), are physically
+    impossible set-ups: a run of them is status ``impossible``, not stepped.
+    """
+    n = len(centres)
+    if arena is not None:
+        area = (arena[2] - arena[0]) * (arena[3] - arena[1])
+        need = n * math.pi * radius**2 / (math.pi / math.sqrt(12.0))
+        if need > area:
+            return (f"the arena {tuple(arena)!r} ({area:.3g} m^2) cannot hold {n} bodies of radius {radius:g} m "
+                    f"(at least {need:.3g} m^2 at the densest packing)")
+    if n < 2:
+        return None
+    from scipy.spatial import cKDTree
+
+    d = cKDTree(centres).query(centres, k=2)[0][:, 1]
+    overlap = 2 * radius - float(d.min())
+    if not math.isfinite(overlap) or overlap > 0.02 * radius:
+        return (f"the bodies still overlap by {overlap:.3g} m after the initial separation "
+                f"(radius {radius:g} m, closest centres {float(d.min()):.3g} m apart)")
+    return None
+
+
+def formation_positions(options):
+    """Bodies collide where they are: formations run on the true positions (``problem.offsets``,
+    :mod:`.._formation`)."""
+    return True
+
+
 def limit_feasible(limit, radius=RADIUS):
     """Whether discs of ``radius`` can sit at every position of ``limit`` ((n, 2), m): no two
     closer than ``2 radius``.
@@ -283,17 +325,26 @@ class _Simulation:
         start = centres.copy()
         arena_arr = np.asarray(arena if arena is not None else (0.0, 0.0, 0.0, 0.0), dtype=np.float64)
         self.rounds = separate(centres, ~is_leader, radius, arena_arr, arena is not None, 10_000)
+        self.impossible = impossible_start(centres, radius, arena)
         self.shift = np.linalg.norm(centres - start, axis=1)
         points0 = centres + offset * h0
         target = problem.target
         self.limit_full = problem.limit_full
         self.moved_leaders = bool(np.any(self.shift[leaders] > 0))
+        d = problem.offsets
         if self.moved_leaders:
             # The leaders start elsewhere: the limit is theirs.
-            target = np.ascontiguousarray(limit_state(problem.net, leaders, points0))
+            if d is None:
+                target = np.ascontiguousarray(limit_state(problem.net, leaders, points0))
+            else:
+                target = np.ascontiguousarray(limit_state(problem.net, leaders, points0 - d) + d[followers])
             self.limit_full = points0.copy()
             self.limit_full[followers] = target
         self.feasible, self.close_pairs, self.closest = limit_feasible(self.limit_full, radius)
+        # A formation task is run only when its bodies can hold the goal whatever their headings.
+        self.clearance = safety_distance(radius, offset, _AV["avoidance_margin"])
+        self.blocked = problem.task and not limit_feasible(self.limit_full, 0.5 * self.clearance)[0]
+        self.bias = offset_bias(problem.net, followers, d)
 
         anchored = is_leader & params["anchor_leaders"]
         factor = np.where(anchored, ANCHOR, 1.0)
@@ -333,9 +384,9 @@ class _Simulation:
 
     def loop(self, budget):
         """Run the loop for at most ``budget`` more steps; returns its status."""
-        if self.bar is None:
+        if self.bar is None and self.bias is None:
             return body_loop(self.engine.refs, self.ws, self.prm, self.trk, budget)
-        return body_loop(self.engine.refs, self.ws, self.prm, self.trk, budget, self.bar)
+        return body_loop(self.engine.refs, self.ws, self.prm, self.trk, budget, self.bar, self.bias)
 
     def snapshot(self):
         """The controlled points (n, 2) and the bodies' headings (n,), copied."""
@@ -399,21 +450,23 @@ def run(problem, *, seed=None, validate_only=False, wheel_radius=WHEEL_RADIUS, a
     it, fs, n, dt = sim.trk.it, sim.trk.fs, problem.n, problem.dt
     r = problem.record_every
     traj, traj_th, tsteps = None, None, None
+    # an impossible set-up, or a formation blocked for good, is not stepped
+    max_steps = 0 if (sim.blocked or sim.impossible) else problem.max_steps
     if r is None:
-        status = sim.loop(problem.max_steps)
+        status = sim.loop(max_steps)
     else:
         first = sim.snapshot()
         traj, traj_th, tsteps = [first[0]], [first[1]], [0]
         while True:
             before = int(it[I_STEPS])
-            status = sim.loop(min(r, problem.max_steps - before))
+            status = sim.loop(min(r, max_steps - before))
             total = int(it[I_STEPS])
             if total != tsteps[-1]:
                 pts, th = sim.snapshot()
                 traj.append(pts)
                 traj_th.append(th)
                 tsteps.append(total)
-            if status != BUDGET or total >= problem.max_steps or total == before:
+            if status != BUDGET or total >= max_steps or total == before:
                 break
         traj = np.stack(traj)
         traj_th = np.stack(traj_th)
@@ -426,8 +479,14 @@ def run(problem, *, seed=None, validate_only=False, wheel_radius=WHEEL_RADIUS, a
     streak = int(it[I_STREAK])
     settle_time = streak * sim.sample_every * dt if streak >= 0 else math.inf
     min_distance = float(np.sqrt(fs[F_MIN_D2])) if n > 1 else math.inf
-    if met:
+    if sim.impossible:
+        met, end, reason = False, IMPOSSIBLE, f"physically impossible set-up: {sim.impossible}"
+    elif met:
         end, reason = CONVERGED, None
+    elif sim.blocked:
+        end = INFEASIBLE
+        reason = (f"formation infeasible with bodies, not run: two goal positions {sim.closest:.3g} m apart, "
+                  f"below 2 radius + 2 offset + margin == {sim.clearance:g} m")
     elif not sim.feasible:
         i, j = sim.close_pairs[0]
         end = INFEASIBLE
@@ -439,7 +498,8 @@ def run(problem, *, seed=None, validate_only=False, wheel_radius=WHEEL_RADIUS, a
         end, reason = SETTLED_STATUS, f"settled before reaching the limit ({why})"
     else:
         end, reason = MAX_STEPS, not_converged_reason(problem)
-    if not met and status == BUDGET and not math.isfinite(settle_time):
+    if (not met and status == BUDGET and not sim.blocked and not sim.impossible
+            and not math.isfinite(settle_time)):
         reason += "; not settled either"
     info = {
         "initial_headings": theta, "final_headings": state[0:RF * n:RF].copy(),

@@ -4,11 +4,12 @@ the first step (:func:`separate`)."""
 
 from typing import NamedTuple
 
-import numba
 import numpy as np
 
+from ..._jit import njit
 from .._kernels._avoid import avoid
 from .._kernels._common import arc_step, criterion_met2, planar_sums, wheel_command
+from .._kernels._offsets import unbias
 from ._pymunk import READ_FIELDS as RF
 from ._pymunk import read_bodies, step_engine, write_velocities
 
@@ -66,11 +67,12 @@ class Tracks(NamedTuple):
     it: np.ndarray
 
 
-@numba.njit(cache=True, nogil=True)
-def body_loop(eng, ws, prm, trk, n_steps, bar=None):
+@njit(nogil=True)
+def body_loop(eng, ws, prm, trk, n_steps, bar=None, bias=None):
     """Run the robots for at most ``n_steps`` steps from the engine's current state (``eng``
     the engine's :class:`~._pymunk.EngineRefs`, ``ws`` the followers' rows, ``bar`` the
-    avoidance's :class:`~.._kernels._avoid.Barrier` or None).
+    avoidance's :class:`~.._kernels._avoid.Barrier` or None, ``bias`` the formation's ``(L d)_F``
+    (:mod:`.._kernels._offsets`) or None).
 
     Each pass: read every body (``eng.state`` = angle, x, y, vx, vy, w, cos and sin of the angle
     per body: the engine computes the cosine and sine when it turns a body, so the loop never
@@ -205,6 +207,7 @@ def body_loop(eng, ws, prm, trk, n_steps, bar=None):
             return BUDGET
         # Commands: followers by the e-puck2's wheels, leaders parked; bounded traction.
         planar_sums(ws, p)
+        unbias(bias, sa, sb)
         avoid(bar, p, followers, sa, sb)
         for i in range(n):
             if is_leader[i]:
@@ -251,23 +254,116 @@ def body_loop(eng, ws, prm, trk, n_steps, bar=None):
         it[I_STEPS] = total + 1
 
 
-@numba.njit(cache=True, nogil=True)
+_CELL_LIM = float(2**62)
+
+
+@njit(nogil=True, inline="always")
+def _cell(x, size):
+    q = np.floor(x / size)
+    if q > _CELL_LIM:
+        return np.int64(2**62)
+    if q < -_CELL_LIM or q != q:
+        return np.int64(-(2**62))
+    return np.int64(q)
+
+
+@njit(nogil=True, inline="always")
+def _bucket(cx, cy, mask):
+    return ((cx * np.int64(73856093)) ^ (cy * np.int64(19349663))) & mask
+
+
+@njit(nogil=True, inline="always")
+def _unlink(i, b, head, nxt, prv):
+    if prv[i] >= 0:
+        nxt[prv[i]] = nxt[i]
+    else:
+        head[b] = nxt[i]
+    if nxt[i] >= 0:
+        prv[nxt[i]] = prv[i]
+
+
+@njit(nogil=True, inline="always")
+def _link(i, b, head, nxt, prv):
+    prv[i] = -1
+    nxt[i] = head[b]
+    if head[b] >= 0:
+        prv[head[b]] = i
+    head[b] = i
+
+
+@njit(nogil=True)
 def separate(c, movable, radius, arena, has_arena, max_rounds):
     """Push overlapping discs apart (in place): each overlapping pair moves apart along the
     line of centres by the overlap (split between the movable ones), and discs inside walls are
     pushed in, until no two are closer than ``2 radius`` (to 1e-9 m) or ``max_rounds``.
-    Returns the rounds used (``max_rounds + 1`` if overlaps remain)."""
+    Returns the rounds used (``max_rounds + 1`` if overlaps remain).
+
+    Each round treats the pairs ``i < j`` in the order of the plain double loop, on the
+    positions as they are when the pair is reached, and so moves every disc exactly as that loop
+    does; but it finds, for each ``i``, the next ``j`` closer than ``2 radius`` in a hash grid of
+    cells ``2 radius`` wide kept up to date as discs move: a round costs about ``n`` times the
+    discs in a neighbourhood, not ``n^2 / 2`` (2,000 discs on one point took 90 s before)."""
     n = c.shape[0]
     lim = 2.0 * radius + 1e-9
+    size = lim
+    nb = 1
+    while nb < 2 * n:
+        nb *= 2
+    mask = np.int64(nb - 1)
+    head = np.empty(nb, dtype=np.int64)
+    nxt = np.empty(n, dtype=np.int64)
+    prv = np.empty(n, dtype=np.int64)
+    cell = np.empty((n, 2), dtype=np.int64)
+    cand = np.empty(n, dtype=np.int64)
+    bks = np.empty(9, dtype=np.int64)
     for rnd in range(max_rounds):
+        head[:] = -1
+        for i in range(n - 1, -1, -1):
+            cell[i, 0] = _cell(c[i, 0], size)
+            cell[i, 1] = _cell(c[i, 1], size)
+            _link(i, _bucket(cell[i, 0], cell[i, 1], mask), head, nxt, prv)
         moved = False
         for i in range(n):
-            for j in range(i + 1, n):
+            last = i
+            fresh = True
+            m = 0
+            at = 0
+            while True:
+                if fresh:
+                    # the discs after ``last`` in the 3 x 3 cells around i, ascending: only i
+                    # and its partner move, so the list holds while i stays in its cell
+                    m = 0
+                    nbk = 0
+                    for ox in range(-1, 2):
+                        for oy in range(-1, 2):
+                            b = _bucket(cell[i, 0] + ox, cell[i, 1] + oy, mask)
+                            seen = False
+                            for t in range(nbk):
+                                if bks[t] == b:
+                                    seen = True
+                            if seen:
+                                continue
+                            bks[nbk] = b
+                            nbk += 1
+                            j = head[b]
+                            while j >= 0:
+                                if j > last:
+                                    cand[m] = j
+                                    m += 1
+                                j = nxt[j]
+                    cand[:m] = np.sort(cand[:m])
+                    at = 0
+                    fresh = False
+                if at >= m:
+                    break
+                j = cand[at]
+                at += 1
                 dx = c[j, 0] - c[i, 0]
                 dy = c[j, 1] - c[i, 1]
                 d = np.sqrt(dx * dx + dy * dy)
-                if d >= lim:
+                if not d < lim:
                     continue
+                last = j
                 if d == 0.0:
                     dx, dy, d = 1.0, 0.0, 1.0
                     d0 = 0.0
@@ -285,6 +381,16 @@ def separate(c, movable, radius, arena, has_arena, max_rounds):
                 c[j, 0] += ux * gap * wj / (wi + wj)
                 c[j, 1] += uy * gap * wj / (wi + wj)
                 moved = True
+                for q in (j, i):
+                    qx = _cell(c[q, 0], size)
+                    qy = _cell(c[q, 1], size)
+                    if qx != cell[q, 0] or qy != cell[q, 1]:
+                        _unlink(q, _bucket(cell[q, 0], cell[q, 1], mask), head, nxt, prv)
+                        cell[q, 0] = qx
+                        cell[q, 1] = qy
+                        _link(q, _bucket(qx, qy, mask), head, nxt, prv)
+                        if q == i:
+                            fresh = True
         if has_arena:
             for i in range(n):
                 for k in range(2):
