@@ -73,7 +73,7 @@ def test_radius_beyond_the_arena_is_the_static_complete_network(model):
     net = _complete(15, 0)
     for leaders in ([0], [0, 3], [2, 5, 11]):
         static = ll.simulate(net, leaders, model=model)
-        moving = ll.simulate(net, leaders, model=model, radius=100.0, hysteresis=1.0)
+        moving = ll.simulate(net, leaders, model=model, link_radius=100.0, hysteresis=1.0)
         _same(static, moving)
         assert moving.link_changes == 0 and moving.lost_followers == 0
         assert moving.rate_min == moving.rate_final == pytest.approx(static.rate, rel=1e-12)
@@ -105,7 +105,7 @@ def test_radius_that_never_changes_the_links_gives_todays_results(model):
     net = _two_groups()
     for leaders in ([0, 8], [1, 2, 12]):
         static = ll.simulate(net, leaders, model=model)
-        moving = ll.simulate(net, leaders, model=model, radius=3.0)
+        moving = ll.simulate(net, leaders, model=model, link_radius=3.0)
         assert moving.link_changes == 0  # checked: the link set never changed
         _same(static, moving)
         assert moving.info["links_loop_steps"] == static.steps
@@ -204,7 +204,7 @@ def test_kernel_against_the_plain_numpy_loop(seed):
     # error 1 cm: the runs meet the criterion within a few thousand steps, so that the stopping
     # rule is compared too, and the frames recorded at every step stay small.
     steps, sets = _reference(net, leaders, radius=3.0, every=every, error=1e-2)
-    r = ll.simulate(net, leaders, model="euler", radius=3.0, relink_every=every, record_every=1,
+    r = ll.simulate(net, leaders, model="euler", link_radius=3.0, relink_every=every, record_every=1,
                     error=1e-2, max_steps=20000)
     assert r.steps == steps and (r.status in ("converged", "disconnected")) == (steps < 20000)
     frames = r.info["links"]["frames"] if "frames" in r.info["links"] else None
@@ -241,7 +241,7 @@ def test_a_stretched_link_disconnects_a_follower():
     pos = np.array([[0.0, 0.0], [1.0, 0.0], [3.9, 0.0]])
     w = np.zeros((3, 3)); w[0, 1] = w[1, 0] = 50.0; w[1, 2] = w[2, 1] = 0.1
     net = ll.Network(sp.csr_array(w), pos)
-    r = ll.simulate(net, [0], model="euler", radius=3.0)
+    r = ll.simulate(net, [0], model="euler", link_radius=3.0)
     assert r.status == "disconnected" and not r.converged and r.time == np.inf
     assert r.cutoff_count == 1 and r.lost_followers == 1
     # The cut-off time by a plain loop: the first step whose relink sees |x1 - x2| > 3.
@@ -264,17 +264,17 @@ def test_prediction_of_the_final_network():
     assert p.rate == pytest.approx(ll.convergence_rate(net, [0, 8]), rel=1e-12)
 
 
-@pytest.mark.parametrize("bad, what", [({"radius": -1.0}, "radius"), ({"radius": 3.0, "hysteresis": -0.1}, "hysteresis"),
-                                       ({"radius": 3.0, "relink_every": 0}, "relink_every")])
+@pytest.mark.parametrize("bad, what", [({"link_radius": -1.0}, "link_radius"), ({"link_radius": 3.0, "hysteresis": -0.1}, "hysteresis"),
+                                       ({"link_radius": 3.0, "relink_every": 0}, "relink_every")])
 def test_bad_link_options_are_refused(bad, what):
     net = ll.random_geometric_network(20, seed=1)
     with pytest.raises(LeaderlabError, match=what):
         ll.simulate(net, [0], model="saturated", **bad)
 
 
-@pytest.mark.parametrize("flags, what", [(["--radius", "-1"], "radius"),
-                                         (["--radius", "3", "--hysteresis", "-0.5"], "hysteresis"),
-                                         (["--radius", "3", "--relink-every", "0"], "relink_every")])
+@pytest.mark.parametrize("flags, what", [(["--link-radius", "-1"], "link_radius"),
+                                         (["--link-radius", "3", "--hysteresis", "-0.5"], "hysteresis"),
+                                         (["--link-radius", "3", "--relink-every", "0"], "relink_every")])
 def test_bad_link_flags_one_line_exit_2(tmp_path, flags, what):
     import subprocess
     import sys
@@ -289,17 +289,17 @@ def test_bad_link_flags_one_line_exit_2(tmp_path, flags, what):
 
 @pytest.mark.parametrize("model", ["continuous", "epuck2", "physical"])
 def test_link_flags_refused_by_the_other_models(tmp_path, model):
-    # physical's own "radius" is its body's: --radius must not reach it.
+    # physical's own "radius" is its body's; the links' range is another option, link_radius.
     import subprocess
     import sys
 
     path = tmp_path / "net.npz"
     ll.save_network(ll.random_geometric_network(20, seed=1), path)
     p = subprocess.run([sys.executable, "-m", "leaderlab", "simulate", str(path), "--leaders", "0",
-                        "--model", model, "--radius", "3"], capture_output=True, text=True)
+                        "--model", model, "--link-radius", "3"], capture_output=True, text=True)
     assert p.returncode == 2, p.stderr
     err = p.stderr.strip()
-    assert "--radius" in err and model in err and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert "--link-radius" in err and model in err and len(err.splitlines()) == 1 and "Traceback" not in err
 
 
 def test_simulate_json_with_links(tmp_path):
@@ -311,10 +311,10 @@ def test_simulate_json_with_links(tmp_path):
     net = ll.random_geometric_network(30, side=6.0, seed=2)
     ll.save_network(net, path)
     p = subprocess.run([sys.executable, "-m", "leaderlab", "simulate", str(path), "--leaders", "0,5",
-                        "--model", "euler", "--radius", "3", "--json"], capture_output=True, text=True)
+                        "--model", "euler", "--link-radius", "3", "--json"], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)
-    r = ll.simulate(net, [0, 5], model="euler", radius=3.0)
+    r = ll.simulate(net, [0, 5], model="euler", link_radius=3.0)
     assert out["steps"] == r.steps and out["link_changes"] == r.link_changes
 
 
@@ -324,7 +324,7 @@ def test_a_network_that_densifies_until_the_step_is_unstable_says_so():
     # the limit and the run cannot meet the criterion.
     net = ll.random_geometric_network(100, seed=3)
     leaders = ll.select_leaders(net, 5, "kmeans", seed=0)
-    r = ll.simulate(net, leaders, model="saturated", radius=3.0, max_steps=60000)
+    r = ll.simulate(net, leaders, model="saturated", link_radius=3.0, max_steps=60000)
     u, v, w = r.info["links"]["final_edges"]
     lap = ll.Network(sp.csr_array(sp.coo_array((np.r_[w, w], (np.r_[u, v], np.r_[v, u])), shape=(100, 100)))).laplacian
     f = np.setdiff1d(np.arange(100), leaders)
@@ -355,12 +355,12 @@ def test_links_with_motion_or_formation_are_refused(model, extra, what, monkeypa
         raise AssertionError("stepped")
 
     monkeypatch.setattr(_kernels._relink, "moving_steps", never)
-    with pytest.raises(LeaderlabError, match=f"radius == 3.0 .*and {what} cannot be combined") as exc:
-        ll.simulate(net, [0], model=model, radius=3.0, **extra)
+    with pytest.raises(LeaderlabError, match=f"link_radius == 3.0 .*and {what} cannot be combined") as exc:
+        ll.simulate(net, [0], model=model, link_radius=3.0, **extra)
     assert "\n" not in str(exc.value)
-    # Without radius both run as before; accel_max = inf is no bound, so it combines.
+    # Without link_radius both run as before; accel_max = inf is no bound, so it combines.
     assert ll.simulate(net, [0], model=model, max_steps=5, **extra).steps <= 5
-    assert ll.simulate(net, [0], model="saturated", radius=3.0, accel_max=np.inf, max_steps=5).steps <= 5
+    assert ll.simulate(net, [0], model="saturated", link_radius=3.0, accel_max=np.inf, max_steps=5).steps <= 5
 
 
 @pytest.mark.parametrize("flags, what", [(["--model", "euler", "--leader-velocity", "0.05,0"], "leader_velocity"),
@@ -373,10 +373,10 @@ def test_links_with_motion_or_formation_one_line_exit_2(tmp_path, flags, what):
     path = tmp_path / "net.npz"
     ll.save_network(ll.random_geometric_network(20, seed=1), path)
     p = subprocess.run([sys.executable, "-m", "leaderlab", "simulate", str(path), "--leaders", "0",
-                        "--radius", "3", *flags], capture_output=True, text=True)
+                        "--link-radius", "3", *flags], capture_output=True, text=True)
     assert p.returncode == 2, p.stderr
     err = p.stderr.strip()
-    assert "radius" in err and what in err and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert "link_radius" in err and what in err and len(err.splitlines()) == 1 and "Traceback" not in err
 
 
 def test_a_config_with_links_and_a_formation_is_refused(tmp_path):
@@ -384,6 +384,15 @@ def test_a_config_with_links_and_a_formation_is_refused(tmp_path):
 
     cfg = tmp_path / "c.toml"
     cfg.write_text('formation = "initial"\nks = [1]\n[network]\ngenerator = "random_geometric"\nn = 20\n'
-                   '[methods.max_degree]\n[models.euler]\nradius = 3.0\n')
-    with pytest.raises(LeaderlabError, match="models.euler: radius == 3.0 .*and formation cannot be combined"):
+                   '[methods.max_degree]\n[models.euler]\nlink_radius = 3.0\n')
+    with pytest.raises(LeaderlabError, match="models.euler: link_radius == 3.0 .*and formation cannot be combined"):
         load_config(cfg)
+
+
+@pytest.mark.parametrize("model", ["continuous", "epuck2", "physical", "double_integrator"])
+def test_link_radius_refused_by_the_other_models(model):
+    # The links' range is link_radius, never physical's "radius" (its body's).
+    net = ll.random_geometric_network(12, side=3.0, radius=1.5, seed=4)
+    with pytest.raises(LeaderlabError, match="link_radius") as exc:
+        ll.simulate(net, [0], model=model, link_radius=3.0)
+    assert "\n" not in str(exc.value)

@@ -25,7 +25,7 @@ def test_rate_over_time_draws_the_runs_samples():
 
     net = ll.random_geometric_network(40, side=6.0, seed=3)
     series = rate_over_time(net, {"a": [0, 1], "b": [2, 9, 20]}, model="euler")
-    r = ll.simulate(net, [0, 1], model="euler", radius=3.0)
+    r = ll.simulate(net, [0, 1], model="euler", link_radius=3.0)
     assert np.array_equal(series["a"][1], r.info["links"]["rates"])
     fig, ax = plt.subplots()
     lines = plot_rate_over_time(series, ax=ax)
@@ -68,7 +68,7 @@ def test_links_figure_redraws_the_network_and_draws_each_method(tmp_path):
 
     cfg = {"network": {"generator": "random_geometric", "n": 40, "side": 6.0, "radius": 3.0,
                        "weights": [0.0, 50.0]},
-           "models": {"saturated_links": {"model": "saturated", "radius": 3.0}}}
+           "models": {"saturated_links": {"model": "saturated", "link_radius": 3.0}}}
     df = pd.DataFrame({"model": ["saturated_links"] * 2, "method": ["a", "b"], "repetition": [0, 0],
                        "k": [2, 2], "network_seed": [3, 3], "leaders": [json.dumps([0, 1]), json.dumps([2, 9])]})
     rec = links_figure(df, {"config": cfg}, tmp_path, formats=("png",))

@@ -58,10 +58,10 @@ def register(sub):
                    help=f"saturated: speed cap, m/s, or inf for none (default {SPEED_LIMIT:g})")
     p.add_argument("--cap", choices=["norm", "per_axis"], default=None, help="saturated: how the cap applies")
     links = p.add_argument_group("changing links (euler, saturated): the network follows the positions")
-    links.add_argument("--radius", type=float, default=None,
+    links.add_argument("--link-radius", type=float, default=None,
                        help="link range, m: links recomputed from the positions (default: the network stays fixed)")
     links.add_argument("--hysteresis", type=float, default=None,
-                       help="a link breaks only beyond radius + hysteresis, m (default 0)")
+                       help="a link breaks only beyond link radius + hysteresis, m (default 0)")
     links.add_argument("--relink-every", type=integer, default=None, help="steps between relinks (default 1)")
     links.add_argument("--link-seed", type=integer, default=None,
                        help="key of the weights of pairs the network does not link (default: a digest of the network)")
@@ -105,10 +105,9 @@ def _simulate(args):
             options["v_max"] = args.v_max
         if args.cap is not None:
             options["cap"] = args.cap
-    # physical has an option "radius" of its own (the body's): a model takes changing links when
-    # it declares all four options.
-    linking = {"radius", "hysteresis", "relink_every", "link_seed"} <= set(model_options(args.model) or {})
-    for name in ("radius", "hysteresis", "relink_every", "link_seed"):
+    # A model takes changing links when it declares all four options.
+    linking = {"link_radius", "hysteresis", "relink_every", "link_seed"} <= set(model_options(args.model) or {})
+    for name in ("link_radius", "hysteresis", "relink_every", "link_seed"):
         value = getattr(args, name)
         if value is not None:
             if not linking:

@@ -33,7 +33,7 @@ Leaders that move (``leader_velocity``, ``waypoints`` with ``leader_speed``, ``l
 ``_kernels/_tracking.py``), bit for bit that loop; the time is Definition 1 against the tracking
 target (the first entry: the deviation from it obeys the static iteration).
 
-Changing links (``radius``, ``hysteresis``, ``relink_every``, ``link_seed``; :mod:`._links`) run
+Changing links (``link_radius``, ``hysteresis``, ``relink_every``, ``link_seed``; :mod:`._links`) run
 the relinking loop (``_kernels/_relink.py``). They are refused, before any work, together with
 moving leaders or a formation (one ``LeaderlabError`` line naming both options): neither loop does both yet,
 and neither option is ignored.
@@ -85,7 +85,7 @@ _U = np.finfo(np.float64).eps / 2
 
 
 def run(problem, *, seed=None, validate_only=False, method="auto", leader_velocity=None,
-        waypoints=None, leader_speed=None, leader_path=None, radius=None, hysteresis=0.0,
+        waypoints=None, leader_speed=None, leader_path=None, link_radius=None, hysteresis=0.0,
         relink_every=1, link_seed=None):
     """Run the ``euler`` model (see the module docstring).
 
@@ -101,12 +101,12 @@ def run(problem, *, seed=None, validate_only=False, method="auto", leader_veloci
         m/s, waypoints per leader with their speed, or a callable ``t -> (k, d)`` positions. The
         run is then the plain loop with the leaders moved every step (compiled,
         ``dynamics/_kernels/_tracking.py``), its time Definition 1 against the tracking target.
-    radius : float or None
+    link_radius : float or None
         Changing links (:mod:`leaderlab.dynamics._links`): the link range, m; None (default)
         keeps the network fixed. Not with moving leaders (refused: one loop does not yet move
         the leaders and relink).
     hysteresis : float
-        A link breaks only beyond ``radius + hysteresis`` (m, default 0).
+        A link breaks only beyond ``link_radius + hysteresis`` (m, default 0).
     relink_every : int
         Steps between relinks (default 1).
     link_seed : int or None
@@ -115,7 +115,7 @@ def run(problem, *, seed=None, validate_only=False, method="auto", leader_veloci
     """
     motion = dict(leader_velocity=leader_velocity, waypoints=waypoints, leader_speed=leader_speed,
                   leader_path=leader_path)
-    links = link_params(radius, hysteresis, relink_every, link_seed)
+    links = link_params(link_radius, hysteresis, relink_every, link_seed)
     params = {**_params(method, motion), **links}
     if validate_only:
         return params
@@ -128,14 +128,14 @@ def _params(method, motion=None):
 
 
 def plan(problem, *, seed=None, method="auto", leader_velocity=None, waypoints=None, leader_speed=None,
-         leader_path=None, radius=None, hysteresis=0.0, relink_every=1, link_seed=None):
+         leader_path=None, link_radius=None, hysteresis=0.0, relink_every=1, link_seed=None):
     """What :func:`run` computes, except that when the compiled loop must count the steps, a
     :class:`LinearSteps` request is returned for the caller to step."""
     motion = dict(leader_velocity=leader_velocity, waypoints=waypoints, leader_speed=leader_speed,
                   leader_path=leader_path)
-    links = link_params(radius, hysteresis, relink_every, link_seed)
+    links = link_params(link_radius, hysteresis, relink_every, link_seed)
     check_links({**motion, **links})
-    if radius is not None:
+    if link_radius is not None:
         def static():
             out = _plan(problem, method=method, links=links)
             return run_linear(problem, out) if isinstance(out, LinearSteps) else out

@@ -6,12 +6,13 @@ Options (declared once here, part of ``euler``'s and ``saturated``'s ``OPTIONS``
 ``waypoints``, ``leader_path``), an acceleration bound (``accel_max``) or a formation: the
 relinking loop does none of these yet, and no option is silently ignored):
 
-- ``radius`` (m, > 0, default None): the range of a link. None keeps the network fixed (the
+- ``link_radius`` (m, > 0, default None): the range of a link (not ``radius``: ``physical``'s
+  ``radius`` is its body's, and one name must not mean two things). None keeps the network fixed (the
   paper's setting, today's code paths exactly). Given, the links are recomputed from the agents'
   current positions before every ``relink_every``-th step: ``i`` and ``j`` are linked when
-  ``sqrt(dx**2 + dy**2) <= radius`` (the paper's 3 m reproduces its initial network at t = 0).
-- ``hysteresis`` (m, >= 0, default 0): a link forms within ``radius`` and breaks only beyond
-  ``radius + hysteresis``.
+  ``sqrt(dx**2 + dy**2) <= link_radius`` (the paper's 3 m reproduces its initial network at t = 0).
+- ``hysteresis`` (m, >= 0, default 0): a link forms within ``link_radius`` and breaks only
+  beyond ``link_radius + hysteresis``.
 - ``relink_every`` (steps, >= 1, default 1): how often the links are recomputed.
 - ``link_seed`` (int >= 0, default None): the key of the weights of pairs the initial network
   does not link (None: a digest of the initial network). Each pair keeps one weight for the
@@ -67,13 +68,13 @@ __all__ = ["LINK_OPTIONS", "LINK_DEFAULTS", "LINK_OBSERVABLES", "links_on", "lin
 
 #: The changing links' options (see the module docstring), part of the linear models' OPTIONS.
 LINK_OPTIONS = {
-    "radius": [None, Interval(float, 0, None, closed="neither")],
+    "link_radius": [None, Interval(float, 0, None, closed="neither")],
     "hysteresis": [Interval(float, 0, None, closed="left")],
     # The step counter's range (2**53, as max_steps).
     "relink_every": [Interval(int, 1, 2**53)],
     "link_seed": [None, Interval(int, 0, 2**64 - 1)],
 }
-LINK_DEFAULTS = {"radius": None, "hysteresis": 0.0, "relink_every": 1, "link_seed": None}
+LINK_DEFAULTS = {"link_radius": None, "hysteresis": 0.0, "relink_every": 1, "link_seed": None}
 
 #: What a run with changing links measures (None with fixed links).
 LINK_OBSERVABLES = (
@@ -100,19 +101,19 @@ _HIGH = float(WEIGHTS[1])
 
 
 #: The options of other families that the relinking loop does not combine with changing links
-#: (it neither moves leaders nor bounds accelerations): refused together with ``radius``.
+#: (it neither moves leaders nor bounds accelerations): refused together with ``link_radius``.
 _NOT_WITH_LINKS = ("leader_velocity", "waypoints", "leader_path", "accel_max")
 
 
 def check_links(options):
     """Refuse changing links together with an option the relinking loop does not follow (moving
     leaders, an acceleration bound), in one line naming both; never ignore either."""
-    if options.get("radius") is None:
+    if options.get("link_radius") is None:
         return
     for name in _NOT_WITH_LINKS:
         v = options.get(name)
         if v is not None and not (name == "accel_max" and v == math.inf):
-            raise LeaderlabError(f"radius == {options['radius']!r} (changing links) and {name} cannot be "
+            raise LeaderlabError(f"link_radius == {options['link_radius']!r} (changing links) and {name} cannot be "
                                  f"combined: the relinking loop does not {'bound accelerations' if name == 'accel_max' else 'move leaders'}; "
                                  f"give one of them")
 
@@ -121,19 +122,19 @@ def formation_refused(options):
     """The models' ``formation_refused`` hook: changing links with a formation are refused (the
     point models run formations on ``x - d``, and the links follow the true positions ``x``; the
     relinking loop does not take offsets yet)."""
-    if options.get("radius") is None:
+    if options.get("link_radius") is None:
         return None
-    return (f"radius == {options['radius']!r} (changing links) and formation cannot be combined: the "
+    return (f"link_radius == {options['link_radius']!r} (changing links) and formation cannot be combined: the "
             "relinking loop does not take formation offsets; give one of them")
 
 
 def links_on(options):
     """Whether the options ask for changing links."""
-    return options.get("radius") is not None
+    return options.get("link_radius") is not None
 
 
-def link_params(radius, hysteresis, relink_every, link_seed):
-    return {"radius": None if radius is None else float(radius), "hysteresis": float(hysteresis),
+def link_params(link_radius, hysteresis, relink_every, link_seed):
+    return {"link_radius": None if link_radius is None else float(link_radius), "hysteresis": float(hysteresis),
             "relink_every": int(relink_every), "link_seed": link_seed}
 
 
@@ -194,13 +195,14 @@ SAMPLE_GAP = 100
 SKIN = 0.1
 
 
-def run_moving(problem, *, static, mode, v_max, check_stability, radius, hysteresis, relink_every,
+def run_moving(problem, *, static, mode, v_max, check_stability, link_radius, hysteresis, relink_every,
                link_seed):
     """Run a linear model (``mode``, ``v_max`` as for ``step_linear``) on a network that follows
     the positions; ``static()`` is the fixed-link model's output, returned (with the observables)
     when the links never change. Returns the model's result fields."""
+    radius = link_radius
     if problem.d != 2:
-        raise LeaderlabError(f"changing links (radius == {radius!r}) need planar positions, d == 2; "
+        raise LeaderlabError(f"changing links (link_radius == {radius!r}) need planar positions, d == 2; "
                              f"the states have d == {problem.d}")
     net, n, dt = problem.net, problem.n, problem.dt
     leaders, followers = problem.leaders, problem.followers

@@ -19,7 +19,7 @@ accel_max dt``, the robots starting at rest. Either runs the tracking loop
 (``_kernels/_tracking.py``); with static leaders and ``accel_max = inf`` the model is exactly
 the loop below.
 
-Changing links (``radius``, ``hysteresis``, ``relink_every``, ``link_seed``; :mod:`._links`) run
+Changing links (``link_radius``, ``hysteresis``, ``relink_every``, ``link_seed``; :mod:`._links`) run
 the relinking loop (``_kernels/_relink.py``). They are refused, before any work, together with
 moving leaders, ``accel_max`` or a formation (``formation_refused``): neither loop does both yet, and neither option is ignored.
 
@@ -79,7 +79,7 @@ def _params(v_max, cap, accel_max=math.inf, motion=None):
 
 
 def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm", accel_max=math.inf,
-        leader_velocity=None, waypoints=None, leader_speed=None, leader_path=None, radius=None,
+        leader_velocity=None, waypoints=None, leader_speed=None, leader_path=None, link_radius=None,
         hysteresis=0.0, relink_every=1, link_seed=None):
     """Run the ``saturated`` model.
 
@@ -94,12 +94,12 @@ def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm", acc
         The acceleration bound, m/s^2, > 0 (default ``inf``: none); the followers start at rest.
     leader_velocity, waypoints, leader_speed, leader_path
         Leaders that move (:mod:`leaderlab.dynamics._motion`), at most ``v_max`` fast.
-    radius : float or None
+    link_radius : float or None
         Changing links (:mod:`leaderlab.dynamics._links`): the link range, m; None (default)
         keeps the network fixed. Not with moving leaders or ``accel_max`` (refused: one loop does
         not yet relink and move the leaders or bound the acceleration).
     hysteresis : float
-        A link breaks only beyond ``radius + hysteresis`` (m, default 0).
+        A link breaks only beyond ``link_radius + hysteresis`` (m, default 0).
     relink_every : int
         Steps between relinks (default 1).
     link_seed : int or None
@@ -108,7 +108,7 @@ def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm", acc
     """
     motion = dict(leader_velocity=leader_velocity, waypoints=waypoints, leader_speed=leader_speed,
                   leader_path=leader_path)
-    links = link_params(radius, hysteresis, relink_every, link_seed)
+    links = link_params(link_radius, hysteresis, relink_every, link_seed)
     params = {**_params(v_max, cap, accel_max, motion), **links}
     if validate_only:
         return params
@@ -117,14 +117,14 @@ def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm", acc
 
 
 def plan(problem, *, seed=None, v_max=V_MAX, cap="norm", accel_max=math.inf, leader_velocity=None,
-         waypoints=None, leader_speed=None, leader_path=None, radius=None, hysteresis=0.0, relink_every=1,
+         waypoints=None, leader_speed=None, leader_path=None, link_radius=None, hysteresis=0.0, relink_every=1,
          link_seed=None):
     """What :func:`run` computes, with the stepping left to the caller (a :class:`LinearSteps`)."""
     motion = dict(leader_velocity=leader_velocity, waypoints=waypoints, leader_speed=leader_speed,
                   leader_path=leader_path)
-    links = link_params(radius, hysteresis, relink_every, link_seed)
+    links = link_params(link_radius, hysteresis, relink_every, link_seed)
     check_links({**motion, **links, "accel_max": accel_max})
-    if radius is not None:
+    if link_radius is not None:
         v = float(v_max)
         mode = CAP_NONE if np.isinf(v) else _CAPS[cap]
         out = run_moving(problem, static=lambda: run_linear(problem, _plan(problem, v_max=v_max, cap=cap,

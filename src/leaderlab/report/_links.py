@@ -127,7 +127,7 @@ def links_figure(results, run_info, out_dir, formats=("png", "svg"), *, model="s
     except Exception as exc:  # the picture is optional: say why it is missing
         rec.skipped = f"could not redraw the network: {exc}"
         return rec
-    options = {o: spec[o] for o in ("radius", "hysteresis", "relink_every", "link_seed") if o in spec}
+    options = {o: spec[o] for o in ("link_radius", "hysteresis", "relink_every", "link_seed") if o in spec}
     for o in ("dt", "error", "max_steps", "criterion"):
         if cfg.get(o) is not None:
             options[o] = cfg[o]
@@ -138,7 +138,7 @@ def links_figure(results, run_info, out_dir, formats=("png", "svg"), *, model="s
     ax.set_title(f"Rate over time, links following the robots ({model}), network seed {seed}, k = {k}")
     rec.files = _save(fig, out_dir, "links_rate", formats)
     rec.caption = (f"lambda_min(L_FF(t)) of the network as it changes along the run ({model}: radius "
-                   f"{options.get('radius')} m, hysteresis {options.get('hysteresis', 0.0)} m), repetition "
+                   f"{options.get('link_radius')} m, hysteresis {options.get('hysteresis', 0.0)} m), repetition "
                    f"{int(rows['repetition'].iloc[0])}'s network, each method's leaders for k = {k}; a step "
                    "at every sample (the first change, then at most every 100 steps while the links change).")
     return rec
@@ -146,10 +146,10 @@ def links_figure(results, run_info, out_dir, formats=("png", "svg"), *, model="s
 
 def rate_over_time(net, leader_sets, *, model="saturated", **options):
     """``{label: (times, rates)}``: lambda_min(L_FF(t)) as sampled along a run with changing
-    links, for each ``{label: leaders}`` (``options`` go to :func:`simulate`, e.g. ``radius``)."""
+    links, for each ``{label: leaders}`` (``options`` go to :func:`simulate`, e.g. ``link_radius``)."""
     from ..dynamics._simulate import simulate
 
-    options.setdefault("radius", 3.0)
+    options.setdefault("link_radius", 3.0)
     out = {}
     for label, leaders in leader_sets.items():
         r = simulate(net, leaders, model=model, **options)
