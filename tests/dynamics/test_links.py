@@ -330,7 +330,8 @@ def test_a_network_that_densifies_until_the_step_is_unstable_says_so():
     f = np.setdiff1d(np.arange(100), leaders)
     lam_max = np.linalg.eigvalsh(lap.toarray()[np.ix_(f, f)])[-1]
     assert 1e-3 * lam_max >= 2.0
-    assert r.status == "max_steps" and "unstable on the final network" in r.reason
+    assert r.status == "diverged" and not r.converged and "unstable on the final network" in r.reason
+    assert r.reason.startswith("criterion not met within max_steps == 60000 steps")
     assert f"{1e-3 * lam_max:.6g}" in r.reason
 
 
@@ -393,6 +394,7 @@ def test_a_config_with_links_and_a_formation_is_refused(tmp_path):
 def test_link_radius_refused_by_the_other_models(model):
     # The links' range is link_radius, never physical's "radius" (its body's).
     net = ll.random_geometric_network(12, side=3.0, radius=1.5, seed=4)
-    with pytest.raises(LeaderlabError, match="link_radius") as exc:
+    with pytest.raises(LeaderlabError, match=f"model '{model}' option link_radius: .*no changing links.*"
+                                             "exist for euler, saturated") as exc:
         ll.simulate(net, [0], model=model, link_radius=3.0)
     assert "\n" not in str(exc.value)

@@ -39,8 +39,11 @@ Observables (None for a run with fixed links): ``link_changes``, ``rate_min``, `
 ``cutoff_time``, ``cutoff_count``, ``lost_followers``, ``last_change_time``,
 ``prediction_right`` (see :data:`LINK_OBSERVABLES`). A run that ends with followers cut off from
 every leader, at a limit whose links do not change, has status ``"disconnected"`` and
-``converged`` False. ``info["links"]`` holds the rate's samples (``times``, ``rates``) and the
-final network's edges.
+``converged`` False. A run that ends on a network where its step is unstable (``dt
+lambda_max(L_FF) >= 2``: followers that bunch up link to many more neighbours; ``saturated``'s
+capped speeds then chatter about the limit until the budget runs out) has status ``"diverged"``
+and a reason that gives the measured ``dt lambda_max(L_FF)``. ``info["links"]`` holds the rate's
+samples (``times``, ``rates``) and the final network's edges.
 
 A run whose links never change returns the fixed-link model's own result (its closed forms
 included), with the observables added: with an unchanged link set the loop above performs the
@@ -341,7 +344,9 @@ def run_moving(problem, *, static, mode, v_max, check_stability, link_radius, hy
             reason += f" ({lost} follower{'s' if lost != 1 else ''} cut off from every leader at the end)"
         if followers.size <= DENSE_RATE_MAX and dt * state.lam_max >= 2.0:
             # Followers that bunch up link to many more neighbours: on the final network the step
-            # is unstable, and capped speeds chatter about the limit instead of converging.
+            # is unstable, and capped speeds chatter about the limit instead of converging. The
+            # status says so (DIVERGED: the step is too large for the dynamics), not only the reason.
+            status = DIVERGED
             reason += (f"; the step is unstable on the final network (dt * lambda_max(L_FF) = "
                        f"{dt * state.lam_max:.6g} >= 2; lower dt)")
     converged = status == CONVERGED

@@ -187,10 +187,23 @@ def check_model_options(name, options, *, n=None, dt=None, max_steps=None):
     declared, defaults, check = _option_declaration(name, MODEL_MODULES[name])
     if declared is None:
         declared = {p: [Unchecked()] for p in defaults}
+    _refuse_links(name, declared, options)
     out = validate_options(declared, options, owner=f"model {name!r}")
     if check is not None and n is not None:
         check({**defaults, **out}, n=n, dt=dt, max_steps=max_steps)
     return out
+
+
+def _refuse_links(name, declared, options):
+    """A model without changing links given their options: one line saying which models have them
+    (rather than only "unknown option")."""
+    from ._links import LINK_OPTIONS
+
+    asked = [k for k in LINK_OPTIONS if k in options and k not in declared]
+    if asked:
+        have = [m for m in MODELS if "link_radius" in (_option_declaration(m, MODEL_MODULES[m])[0] or {})]
+        raise LeaderlabError(f"model {name!r} option {asked[0]}: model {name!r} has no changing links (its loop "
+                             f"does not relink); changing links exist for {', '.join(have) or 'no model'}")
 
 
 def model_planner(name):
