@@ -274,7 +274,14 @@ def test_bad_link_options_are_refused(bad, what):
 
 @pytest.mark.parametrize("flags, what", [(["--link-radius", "-1"], "link_radius"),
                                          (["--link-radius", "3", "--hysteresis", "-0.5"], "hysteresis"),
-                                         (["--link-radius", "3", "--relink-every", "0"], "relink_every")])
+                                         (["--link-radius", "3", "--relink-every", "0"], "relink_every"),
+                                         # changing links with moving leaders, inertia or a formation
+                                         (["--link-radius", "3", "--model", "euler", "--leader-velocity", "0.05,0"],
+                                          "link_radius == 3.0 (changing links) and leader_velocity"),
+                                         (["--link-radius", "3", "--accel-max", "1"],
+                                          "link_radius == 3.0 (changing links) and accel_max"),
+                                         (["--link-radius", "3", "--model", "euler", "--formation", "initial"],
+                                          "link_radius == 3.0 (changing links) and formation")])
 def test_bad_link_flags_one_line_exit_2(tmp_path, flags, what):
     import subprocess
     import sys
@@ -362,22 +369,6 @@ def test_links_with_motion_or_formation_are_refused(model, extra, what, monkeypa
     # Without link_radius both run as before; accel_max = inf is no bound, so it combines.
     assert ll.simulate(net, [0], model=model, max_steps=5, **extra).steps <= 5
     assert ll.simulate(net, [0], model="saturated", link_radius=3.0, accel_max=np.inf, max_steps=5).steps <= 5
-
-
-@pytest.mark.parametrize("flags, what", [(["--model", "euler", "--leader-velocity", "0.05,0"], "leader_velocity"),
-                                         (["--model", "saturated", "--accel-max", "1"], "accel_max"),
-                                         (["--model", "euler", "--formation", "initial"], "formation")])
-def test_links_with_motion_or_formation_one_line_exit_2(tmp_path, flags, what):
-    import subprocess
-    import sys
-
-    path = tmp_path / "net.npz"
-    ll.save_network(ll.random_geometric_network(20, seed=1), path)
-    p = subprocess.run([sys.executable, "-m", "leaderlab", "simulate", str(path), "--leaders", "0",
-                        "--link-radius", "3", *flags], capture_output=True, text=True)
-    assert p.returncode == 2, p.stderr
-    err = p.stderr.strip()
-    assert "link_radius" in err and what in err and len(err.splitlines()) == 1 and "Traceback" not in err
 
 
 def test_a_config_with_links_and_a_formation_is_refused(tmp_path):

@@ -101,17 +101,11 @@ def run(problem, *, seed=None, validate_only=False, method="auto", leader_veloci
         m/s, waypoints per leader with their speed, or a callable ``t -> (k, d)`` positions. The
         run is then the plain loop with the leaders moved every step (compiled,
         ``dynamics/_kernels/_tracking.py``), its time Definition 1 against the tracking target.
-    link_radius : float or None
-        Changing links (:mod:`leaderlab.dynamics._links`): the link range, m; None (default)
-        keeps the network fixed. Not with moving leaders (refused: one loop does not yet move
-        the leaders and relink).
-    hysteresis : float
-        A link breaks only beyond ``link_radius + hysteresis`` (m, default 0).
-    relink_every : int
-        Steps between relinks (default 1).
-    link_seed : int or None
-        The key of the weights of pairs the initial network does not link (default: a
-        digest of the network).
+    link_radius, hysteresis, relink_every, link_seed
+        Changing links (:mod:`leaderlab.dynamics._links`, which documents each): the range in m
+        (None, the default: the network stays fixed), the hysteresis in m (0), the steps between
+        relinks (1) and the key of new pairs' weights (None: a digest of the network). Refused
+        with moving leaders or a formation.
     """
     motion = dict(leader_velocity=leader_velocity, waypoints=waypoints, leader_speed=leader_speed,
                   leader_path=leader_path)

@@ -94,17 +94,9 @@ def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm", acc
         The acceleration bound, m/s^2, > 0 (default ``inf``: none); the followers start at rest.
     leader_velocity, waypoints, leader_speed, leader_path
         Leaders that move (:mod:`leaderlab.dynamics._motion`), at most ``v_max`` fast.
-    link_radius : float or None
-        Changing links (:mod:`leaderlab.dynamics._links`): the link range, m; None (default)
-        keeps the network fixed. Not with moving leaders or ``accel_max`` (refused: one loop does
-        not yet relink and move the leaders or bound the acceleration).
-    hysteresis : float
-        A link breaks only beyond ``link_radius + hysteresis`` (m, default 0).
-    relink_every : int
-        Steps between relinks (default 1).
-    link_seed : int or None
-        The key of the weights of pairs the initial network does not link (default: a
-        digest of the network).
+    link_radius, hysteresis, relink_every, link_seed
+        Links that follow the positions, as for ``euler`` (:mod:`leaderlab.dynamics._links`);
+        refused with moving leaders, a finite ``accel_max`` or a formation.
     """
     motion = dict(leader_velocity=leader_velocity, waypoints=waypoints, leader_speed=leader_speed,
                   leader_path=leader_path)
