@@ -18,8 +18,11 @@ from leaderlab.dynamics._registry import (BUILTIN_MODELS, MODEL_MODULES, RESERVE
 from leaderlab.dynamics._result import FORMER_FIELDS, SimulationResult
 
 BODIES = ("feasible", "settle_time", "residual_error", "contacts", "min_distance", "leader_displacement")
+LINKS = ("link_changes", "rate_min", "rate_final", "cutoff_time", "cutoff_count", "lost_followers",
+         "last_change_time", "prediction_right")  # changing links (issue 23)
 MOTION = ("lag_max", "lag_mean", "tracking_time", "tracking_error")  # leaders that move (issue 22)
-DECLARED = {"physical": BODIES, "epuck2": (), "double_integrator": ("lambda_min", "critical_lambda_min") + MOTION}
+DECLARED = {"physical": BODIES, "epuck2": (), "double_integrator": ("lambda_min", "critical_lambda_min") + MOTION,
+            "euler": MOTION + LINKS, "saturated": MOTION + LINKS}
 
 
 @pytest.mark.parametrize("model", BUILTIN_MODELS)
@@ -70,7 +73,7 @@ def test_the_result_core_its_status_and_the_former_fields():
     b = pickle.loads(pickle.dumps(a))
     assert b.observables == a.observables and b.status == a.status and b.min_distance == a.min_distance
     e = ll.simulate(net, [1, 4], model="euler")
-    assert e.observables == dict.fromkeys(MOTION) and all(getattr(e, k) is None for k in FORMER_FIELDS)
+    assert e.observables == dict.fromkeys(MOTION + LINKS) and all(getattr(e, k) is None for k in FORMER_FIELDS)
     assert all(e.to_dict()[k] is None for k in FORMER_FIELDS)
     with pytest.raises(AttributeError, match="no attribute 'bogus'"):
         e.bogus  # noqa: B018

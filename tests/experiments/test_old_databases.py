@@ -125,9 +125,14 @@ def test_old_file_resumes_under_its_config(tmp_path):
     assert summary["tasks_computed"] == 0 and summary["finished"] and _version(path) == "3"
     after = read_results(path)
     # The resumed run declares today's observables of its models (euler's and saturated's lag
-    # behind moving leaders, issue 22): columns with nothing measured; the rest as before.
+    # behind moving leaders, issue 22, and changing links, issue 23): columns with nothing
+    # measured; the rest as before.
+    from leaderlab.dynamics._links import LINK_OBSERVABLES
+
     new = [c for c in after.columns if c not in before.columns]
-    assert set(new) <= {"lag_max", "lag_mean", "tracking_time", "tracking_error"} and after[new].isna().all().all()
+    allowed = {"lag_max", "lag_mean", "tracking_time", "tracking_error"} | {o.name for o in LINK_OBSERVABLES}
+    assert set(new) <= allowed and {o.name for o in LINK_OBSERVABLES} <= set(new)
+    assert after[new].isna().all().all()
     pd.testing.assert_frame_equal(after[list(before.columns)], before)
 
 

@@ -57,6 +57,14 @@ def register(sub):
     p.add_argument("--v-max", type=float, default=None,
                    help=f"saturated: speed cap, m/s, or inf for none (default {SPEED_LIMIT:g})")
     p.add_argument("--cap", choices=["norm", "per_axis"], default=None, help="saturated: how the cap applies")
+    links = p.add_argument_group("changing links (euler, saturated): the network follows the positions")
+    links.add_argument("--link-radius", type=float, default=None,
+                       help="link range, m: links recomputed from the positions (default: the network stays fixed)")
+    links.add_argument("--hysteresis", type=float, default=None,
+                       help="a link breaks only beyond link radius + hysteresis, m (default 0)")
+    links.add_argument("--relink-every", type=integer, default=None, help="steps between relinks (default 1)")
+    links.add_argument("--link-seed", type=integer, default=None,
+                       help="key of the weights of pairs the network does not link (default: a digest of the network)")
     motion = p.add_argument_group("leaders that move, robots with inertia")
     motion.add_argument("--leader-velocity", metavar="VX,VY", type=_numbers,
                         help="every leader moves at this common velocity, m/s (e.g. 0.05,0)")
@@ -97,6 +105,15 @@ def _simulate(args):
             options["v_max"] = args.v_max
         if args.cap is not None:
             options["cap"] = args.cap
+    # A model takes changing links when it declares all four options.
+    linking = {"link_radius", "hysteresis", "relink_every", "link_seed"} <= set(model_options(args.model) or {})
+    for name in ("link_radius", "hysteresis", "relink_every", "link_seed"):
+        value = getattr(args, name)
+        if value is not None:
+            if not linking:
+                raise LeaderlabError(f"--{name.replace('_', '-')} applies to the models with changing links "
+                                     f"(euler, saturated), not {args.model!r}")
+            options[name] = value
     options.update(_motion_options(args, model_options(args.model) or {}))
     options = check_model_options(args.model, options)  # before the network is read
     shape = formation_arguments(args)
@@ -152,7 +169,7 @@ def _simulate(args):
               f", goal shifted by ({f['shift'][0]:g}, {f['shift'][1]:g}) m, rotated {f['rotation']:g} rad, layout "
               f"spread by up to {f['spread']:.3g} m, closest goal pair {f['closest']:.3g} m "
               f"({'at least' if f['feasible'] else 'below'} {f['clearance']:g} m)"))
-    # A run that measured none of them (leaders that did not move) prints none.
+    # A run that measured none of them (leaders that did not move, fixed links) prints none.
     if declared and any(result.observables[o.name] is not None for o in declared):
         print(f"measured by {result.model}:")
         width = max(len(o.name) for o in declared)

@@ -32,6 +32,11 @@ Leaders that move (``leader_velocity``, ``waypoints`` with ``leader_speed``, ``l
 :mod:`._motion`) are stepped by the plain loop with the leaders moved every step (compiled,
 ``_kernels/_tracking.py``), bit for bit that loop; the time is Definition 1 against the tracking
 target (the first entry: the deviation from it obeys the static iteration).
+
+Changing links (``link_radius``, ``hysteresis``, ``relink_every``, ``link_seed``; :mod:`._links`) run
+the relinking loop (``_kernels/_relink.py``). They are refused, before any work, together with
+moving leaders or a formation (one ``LeaderlabError`` line naming both options): neither loop does both yet,
+and neither option is ignored.
 """
 
 import numpy as np
@@ -40,20 +45,25 @@ import scipy.linalg as la
 from .._declare import DIVERGED, Options
 from ..spectral._convergence_rate import convergence_rate
 from ._kernels._linear import CAP_NONE
+from ._links import (LINK_OBSERVABLES, LINK_OPTIONS, check_links, formation_refused, link_params, run_moving,
+                     with_unmeasured)
 from ._motion import MOTION_OBSERVABLES, MOTION_OPTIONS, check_motion, leader_motion, motion_params
 from ._stepping import LinearSteps, outcome, run_linear
 from ._tracking import no_motion_observables, run_tracking, without_motion
 
-__all__ = ["run", "plan", "OPTIONS", "CLOSED_FORM_MAX", "band_halfwidth", "OBSERVABLES"]
+__all__ = ["run", "plan", "OPTIONS", "CLOSED_FORM_MAX", "band_halfwidth", "OBSERVABLES", "formation_refused"]
 
-#: The model's options (see :func:`run`), and the leaders' motion (:mod:`._motion`).
-OPTIONS = {"method": [Options(("auto", "closed-form", "loop"))], **MOTION_OPTIONS}
-#: What the model measures beyond every result's core: the lag behind moving leaders.
-OBSERVABLES = MOTION_OBSERVABLES
+#: The model's options (see :func:`run`): the leaders' motion (:mod:`._motion`) and changing
+#: links (:mod:`._links`).
+OPTIONS = {"method": [Options(("auto", "closed-form", "loop"))], **MOTION_OPTIONS, **LINK_OPTIONS}
+#: What the model measures beyond every result's core: the lag behind moving leaders, and with
+#: changing links, the links' (each None when not measured).
+OBSERVABLES = MOTION_OBSERVABLES + LINK_OBSERVABLES
 
 
 def check_options(options, *, n, dt=None, max_steps=None):
     check_motion(options)
+    check_links(options)
 
 # Above this many followers the O(nf^3) eigendecomposition costs more than stepping.
 CLOSED_FORM_MAX = 2000
@@ -75,7 +85,8 @@ _U = np.finfo(np.float64).eps / 2
 
 
 def run(problem, *, seed=None, validate_only=False, method="auto", leader_velocity=None,
-        waypoints=None, leader_speed=None, leader_path=None):
+        waypoints=None, leader_speed=None, leader_path=None, link_radius=None, hysteresis=0.0,
+        relink_every=1, link_seed=None):
     """Run the ``euler`` model (see the module docstring).
 
     Parameters
@@ -90,13 +101,19 @@ def run(problem, *, seed=None, validate_only=False, method="auto", leader_veloci
         m/s, waypoints per leader with their speed, or a callable ``t -> (k, d)`` positions. The
         run is then the plain loop with the leaders moved every step (compiled,
         ``dynamics/_kernels/_tracking.py``), its time Definition 1 against the tracking target.
+    link_radius, hysteresis, relink_every, link_seed
+        Changing links (:mod:`leaderlab.dynamics._links`, which documents each): the range in m
+        (None, the default: the network stays fixed), the hysteresis in m (0), the steps between
+        relinks (1) and the key of new pairs' weights (None: a digest of the network). Refused
+        with moving leaders or a formation.
     """
     motion = dict(leader_velocity=leader_velocity, waypoints=waypoints, leader_speed=leader_speed,
                   leader_path=leader_path)
-    params = _params(method, motion)
+    links = link_params(link_radius, hysteresis, relink_every, link_seed)
+    params = {**_params(method, motion), **links}
     if validate_only:
         return params
-    out = plan(problem, seed=seed, method=method, **motion)
+    out = plan(problem, seed=seed, method=method, **motion, **links)
     return run_linear(problem, out) if isinstance(out, LinearSteps) else out
 
 
@@ -105,15 +122,25 @@ def _params(method, motion=None):
 
 
 def plan(problem, *, seed=None, method="auto", leader_velocity=None, waypoints=None, leader_speed=None,
-         leader_path=None):
+         leader_path=None, link_radius=None, hysteresis=0.0, relink_every=1, link_seed=None):
     """What :func:`run` computes, except that when the compiled loop must count the steps, a
     :class:`LinearSteps` request is returned for the caller to step."""
     motion = dict(leader_velocity=leader_velocity, waypoints=waypoints, leader_speed=leader_speed,
                   leader_path=leader_path)
+    links = link_params(link_radius, hysteresis, relink_every, link_seed)
+    check_links({**motion, **links})
+    if link_radius is not None:
+        def static():
+            out = _plan(problem, method=method, links=links)
+            return run_linear(problem, out) if isinstance(out, LinearSteps) else out
+
+        out = run_moving(problem, static=static, mode=CAP_NONE, v_max=np.inf, check_stability=True, **links)
+        out["params"] = {**_params(method), **links}
+        return without_motion(out)
     moving = leader_motion(problem, motion)
     if moving is not None:
-        return _moving(problem, moving, _params(method, motion))
-    return without_motion(_plan(problem, method=method))
+        return with_unmeasured(_moving(problem, moving, {**_params(method, motion), **links}))
+    return with_unmeasured(without_motion(_plan(problem, method=method, links=links)))
 
 
 def _moving(problem, motion, params):
@@ -132,8 +159,8 @@ def _moving(problem, motion, params):
     return out
 
 
-def _plan(problem, *, method):
-    params = _params(method)
+def _plan(problem, *, method, links):
+    params = {**_params(method), **links}
     nf = problem.followers.size
     dt = problem.dt
     dense = problem.l_ff_dense if nf <= CLOSED_FORM_MAX else None

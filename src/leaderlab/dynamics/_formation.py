@@ -57,7 +57,8 @@ from ._avoidance import AVOIDANCE_DEFAULTS, BODY_RADIUS, safety_distance
 from ._epuck2 import OFFSET
 
 __all__ = ["SHAPES", "CLEARANCE", "GRID_SPACING", "FormationTask", "formation_offsets", "formation_task",
-           "formation_limit", "spread_layout", "check_formation", "check_shift", "check_rotation", "needs_positions"]
+           "formation_limit", "spread_layout", "check_formation", "check_shift", "check_rotation", "needs_positions",
+           "check_formation_model"]
 
 SHAPES = ("initial", "grid", "circle")
 #: Default distance between neighbouring slots of ``grid`` and ``circle``, m.
@@ -305,6 +306,18 @@ def formation_limit(net, leaders, x, offsets):
 
     followers = followers_of(net.n, leaders)
     return limit_state(net, leaders, x - offsets) + offsets[followers]
+
+
+def check_formation_model(model, options):
+    """Refuse a formation for model ``model`` when its validated ``options`` ask for something its
+    loops do not combine with offsets (the module's ``formation_refused(options)``: a one-line
+    message, or None; e.g. changing links)."""
+    from ._registry import model_module
+
+    hook = getattr(model_module(model), "formation_refused", None)
+    why = None if hook is None else hook(options)
+    if why:
+        raise LeaderlabError(why)
 
 
 def needs_positions(model, options):

@@ -19,6 +19,10 @@ accel_max dt``, the robots starting at rest. Either runs the tracking loop
 (``_kernels/_tracking.py``); with static leaders and ``accel_max = inf`` the model is exactly
 the loop below.
 
+Changing links (``link_radius``, ``hysteresis``, ``relink_every``, ``link_seed``; :mod:`._links`) run
+the relinking loop (``_kernels/_relink.py``). They are refused, before any work, together with
+moving leaders, ``accel_max`` or a formation (``formation_refused``): neither loop does both yet, and neither option is ignored.
+
 Convergence time. The run stops at the first step where the criterion holds. That is
 Definition 1's time: while the criterion holds, ``||e||_F <= sqrt(d) error`` and every follower's
 speed is at most ``||L_FF e||_2 <= lambda_max sqrt(d) error``; when this is below ``v_max`` (for
@@ -35,14 +39,17 @@ from .._declare import Interval, Options
 from .._paper import SPEED_LIMIT
 from ..spectral._convergence_rate import convergence_rate
 from ._kernels._linear import CAP_NONE, CAP_NORM, CAP_PER_AXIS
+from ._links import (LINK_OBSERVABLES, LINK_OPTIONS, check_links, formation_refused, link_params, run_moving,
+                     with_unmeasured)
 from ._motion import MOTION_OBSERVABLES, MOTION_OPTIONS, check_motion, leader_motion, motion_params
 from ._stepping import LinearSteps, outcome, run_linear
 from ._tracking import run_tracking, without_motion
 
-__all__ = ["run", "plan", "OPTIONS", "V_MAX", "OBSERVABLES"]
+__all__ = ["run", "plan", "OPTIONS", "V_MAX", "OBSERVABLES", "formation_refused"]
 
-#: What the model measures beyond every result's core: the lag behind moving leaders.
-OBSERVABLES = MOTION_OBSERVABLES
+#: What the model measures beyond every result's core: the lag behind moving leaders, and with
+#: changing links, the links' (each None when not measured).
+OBSERVABLES = MOTION_OBSERVABLES + LINK_OBSERVABLES
 
 #: The paper's speed limit, m/s (15.4 cm/s, the e-puck2's top speed).
 V_MAX = SPEED_LIMIT
@@ -55,11 +62,13 @@ OPTIONS = {
     "cap": [Options(_CAPS)],
     "accel_max": [Interval(float, 0, math.inf, closed="right", inf=True)],
     **MOTION_OPTIONS,
+    **LINK_OPTIONS,
 }
 
 
 def check_options(options, *, n, dt=None, max_steps=None):
     check_motion(options)
+    check_links(options)
 
 
 def _params(v_max, cap, accel_max=math.inf, motion=None):
@@ -70,7 +79,8 @@ def _params(v_max, cap, accel_max=math.inf, motion=None):
 
 
 def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm", accel_max=math.inf,
-        leader_velocity=None, waypoints=None, leader_speed=None, leader_path=None):
+        leader_velocity=None, waypoints=None, leader_speed=None, leader_path=None, link_radius=None,
+        hysteresis=0.0, relink_every=1, link_seed=None):
     """Run the ``saturated`` model.
 
     Parameters
@@ -84,33 +94,48 @@ def run(problem, *, seed=None, validate_only=False, v_max=V_MAX, cap="norm", acc
         The acceleration bound, m/s^2, > 0 (default ``inf``: none); the followers start at rest.
     leader_velocity, waypoints, leader_speed, leader_path
         Leaders that move (:mod:`leaderlab.dynamics._motion`), at most ``v_max`` fast.
+    link_radius, hysteresis, relink_every, link_seed
+        Links that follow the positions, as for ``euler`` (:mod:`leaderlab.dynamics._links`);
+        refused with moving leaders, a finite ``accel_max`` or a formation.
     """
     motion = dict(leader_velocity=leader_velocity, waypoints=waypoints, leader_speed=leader_speed,
                   leader_path=leader_path)
-    params = _params(v_max, cap, accel_max, motion)
+    links = link_params(link_radius, hysteresis, relink_every, link_seed)
+    params = {**_params(v_max, cap, accel_max, motion), **links}
     if validate_only:
         return params
-    out = plan(problem, seed=seed, v_max=v_max, cap=cap, accel_max=accel_max, **motion)
+    out = plan(problem, seed=seed, v_max=v_max, cap=cap, accel_max=accel_max, **motion, **links)
     return run_linear(problem, out) if isinstance(out, LinearSteps) else out
 
 
 def plan(problem, *, seed=None, v_max=V_MAX, cap="norm", accel_max=math.inf, leader_velocity=None,
-         waypoints=None, leader_speed=None, leader_path=None):
+         waypoints=None, leader_speed=None, leader_path=None, link_radius=None, hysteresis=0.0, relink_every=1,
+         link_seed=None):
     """What :func:`run` computes, with the stepping left to the caller (a :class:`LinearSteps`)."""
     motion = dict(leader_velocity=leader_velocity, waypoints=waypoints, leader_speed=leader_speed,
                   leader_path=leader_path)
+    links = link_params(link_radius, hysteresis, relink_every, link_seed)
+    check_links({**motion, **links, "accel_max": accel_max})
+    if link_radius is not None:
+        v = float(v_max)
+        mode = CAP_NONE if np.isinf(v) else _CAPS[cap]
+        out = run_moving(problem, static=lambda: run_linear(problem, _plan(problem, v_max=v_max, cap=cap,
+                                                                            links=links)),
+                         mode=mode, v_max=v, check_stability=False, **links)
+        out["params"] = {**_params(v_max, cap), **links}
+        return without_motion(out)
     moving = leader_motion(problem, motion, v_max=float(v_max))
     if moving is not None or accel_max != math.inf:
         out = run_tracking(problem, moving, order=1, cap_mode=CAP_NONE if np.isinf(v_max) else _CAPS[cap],
                            vmax=float(v_max), amax=float(accel_max),
                            rate=convergence_rate(problem.net, problem.leaders))
-        out["params"] = {**_params(v_max, cap, accel_max, motion), **(moving.params if moving else {})}
-        return out
-    return without_motion(_plan(problem, v_max=v_max, cap=cap))
+        out["params"] = {**_params(v_max, cap, accel_max, motion), **(moving.params if moving else {}), **links}
+        return with_unmeasured(out)
+    return with_unmeasured(without_motion(_plan(problem, v_max=v_max, cap=cap, links=links)))
 
 
-def _plan(problem, *, v_max, cap):
-    params = _params(v_max, cap)
+def _plan(problem, *, v_max, cap, links):
+    params = {**_params(v_max, cap), **links}
     v_max = params["v_max"]
     rate = convergence_rate(problem.net, problem.leaders)
     mode = CAP_NONE if np.isinf(v_max) else _CAPS[cap]

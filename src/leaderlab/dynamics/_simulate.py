@@ -18,7 +18,7 @@ from .._threads import blas_threads_for
 from ..network._validation import (check_leaders, check_network, check_positive_float, check_positive_int,
                                    check_seed)
 from ..spectral._grounded_laplacian import leaderless_mask
-from ._formation import check_rotation, check_shift, formation_task, needs_positions
+from ._formation import check_formation_model, check_rotation, check_shift, formation_task, needs_positions
 from ._problem import CRITERIA, build_problem, initial_state
 from ._registry import (MODELS, check_model_options, check_observables, model_observables, model_planner,
                         model_runner)
@@ -176,6 +176,7 @@ class _Job:
             problem = build_problem(net, leaders, x0, error=error, dt=dt, max_steps=max_steps,
                                     criterion=criterion, record_every=record_every)
         else:
+            check_formation_model(model, model_options)
             self.task = task = formation_task(x0, leaders, formation[0], shift=formation[1],
                                               rotation=formation[2])
             if needs_positions(model, model_options):

@@ -442,6 +442,13 @@ def load_config(source):
     if "formation" in raw:
         # Absent from configs without it, so that their hash is what it was.
         cfg["formation"] = _resolve_formation(raw["formation"], n)
+        from ..dynamics._formation import check_formation_model
+
+        for label, entry in cfg["models"].items():
+            try:
+                check_formation_model(entry["model"], {k: v for k, v in entry.items() if k != "model"})
+            except LeaderlabError as exc:
+                raise _err(f"models.{label}", str(exc)) from None
     if "report" in raw:
         cfg["report"] = _resolve_report(raw["report"], cfg["models"])
     return cfg

@@ -33,7 +33,8 @@ __all__ = ["PRESETS", "preset", "preset_names", "preset_text", "preset_descripti
 
 # In the order ``leaderlab presets`` lists them.
 PRESETS = ("paper", "paper-quick", "paper-extended", "paper-bodies", "paper-bodies-quick", "paper-formations",
-           "paper-formations-quick", "beyond-paper-motion", "beyond-paper-motion-quick", "tiny")
+           "paper-formations-quick", "beyond-paper-motion", "beyond-paper-motion-quick", "links", "links-quick",
+           "tiny")
 
 
 def preset_names():

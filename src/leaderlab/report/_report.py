@@ -27,6 +27,7 @@ from ._claims import (CLOSE_REL, HEADLINE_READING, HEADLINE_WHY, MUCH_SMALLER, S
 from ._decisions import (ALPHA, BAND_LEVEL, CONTRADICTED, FAILS, FAILS_AT, HOLDS, HOLDS_AT, MARGINS, MIXED,
                          NOT_EVALUABLE, STATUSES, SUPPORTED, UNDECIDED, networks_text)
 from ._figures import build_body_figures, build_claim_figures, build_figures
+from ._links import links_blocks
 from ._rows import rate_model
 
 #: Runs with fewer networks than this (the paper's smallest number of repetitions) are previews.
@@ -409,6 +410,7 @@ def _build(results, out_dir, *, run_info=None, formats=("png", "svg"), title=Non
                               claims=f_claims)
     if motion is not None:
         B += motion_blocks(motion, motion_figs, claims=m_claims)
+    B += links_blocks(results, run_info=run_info, out_dir=out_dir, formats=formats)
 
     # --- claims in detail ------------------------------------------------------------------
     B.append(("h", 2, "The claims in detail"))
