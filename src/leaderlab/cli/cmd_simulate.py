@@ -75,6 +75,8 @@ def register(sub):
     p.add_argument("--seed", type=int, default=None,
                    help="seed for --method and epuck2 headings, an integer >= 0 (default: fresh entropy, printed)")
     p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress lines (a long run prints one on stderr every 20 s)")
     p.add_argument("--plot", metavar="PNG", help="draw the trajectories to this image file (.png, .svg, .pdf, ...)")
     p.add_argument("--record-every", type=positive_int, default=None,
                    help="steps between recorded states for --plot (default: about 500 frames)")
@@ -115,13 +117,17 @@ def _simulate(args):
     leaders = chosen_leaders(net, args)
     common = dict(model=args.model, error=args.error, dt=args.dt, max_steps=args.max_steps,
                   criterion=args.criterion, seed=seed, **shape, **options)
-    result = simulate(net, leaders, **common)
+    from ..experiments._progress import RunProgress
+
+    # A run that steps for minutes says how far it is, on stderr; the result is the same.
+    result = simulate(net, leaders, progress=RunProgress(args.dt, quiet=args.quiet), **common)
     if args.plot:
         import math
 
         span = result.steps or (int(result.time / args.dt) if math.isfinite(result.time) else args.max_steps)
         every = args.record_every or max(1, (span or 1) // 500)
-        traced = simulate(net, leaders, record_every=every, **common)
+        traced = simulate(net, leaders, record_every=every, progress=RunProgress(args.dt, quiet=args.quiet),
+                          **common)
         _plot(traced, net, args.plot)
     declared = model_observables(result.model)
     summary = {

@@ -27,6 +27,9 @@ class Problem:
     given only to the models that run formations on the true positions (``_formation``): the
     followers then run the protocol on ``x - offsets`` and ``target`` is that protocol's limit;
     ``task`` says that the run is a formation task (the goal must hold bodies, or it is not run).
+    ``progress``, when given, is called as ``progress(steps_done, max_steps)`` by the models
+    whose loops run long (``saturated``, ``physical``) between chunks of steps
+    (:func:`._stepping.progress_chunk`); it sees the run, never changes it.
     """
 
     net: object
@@ -47,6 +50,7 @@ class Problem:
     record_every: int | None
     offsets: np.ndarray | None = None
     task: bool = False
+    progress: object = None
 
     @functools.cached_property
     def l_ff(self):

@@ -7,6 +7,7 @@ validates the input, builds the :class:`~leaderlab.dynamics._problem.Problem` ev
 (followers, limit state, CSR arrays) and assembles the :class:`SimulationResult`.
 """
 
+import dataclasses
 import time
 
 import numpy as np
@@ -35,7 +36,7 @@ MAX_STEPS = 2**53
 
 def simulate(net, leaders, *, model="euler", error=ERROR, dt=DT, max_steps=PAPER_MAX_STEPS,
              criterion="per_axis", initial=None, record_every=None, seed=None, formation=None,
-             shift=None, rotation=0.0, **model_options):
+             shift=None, rotation=0.0, progress=None, **model_options):
     """Run the leader-follower consensus dynamics until the followers reach their limit.
 
     Parameters
@@ -86,6 +87,12 @@ def simulate(net, leaders, *, model="euler", error=ERROR, dt=DT, max_steps=PAPER
     rotation : float
         The goal's rotation about the formation's centroid, rad (default 0; nonzero is a task
         too, with ``shift`` (0, 0) if not given).
+    progress : callable, optional
+        Called as ``progress(steps_done, max_steps)`` from inside a long run, between chunks
+        of steps (a fraction of a second each), by the models that step long loops
+        (``saturated`` and ``physical`` without ``record_every``, ``physical`` with it); the
+        result is the same with or without it. For progress lines of one run (the command
+        line's ``simulate``); an exception it raises stops the run.
     **model_options
         ``saturated``: ``v_max`` (m/s, default 0.154), ``cap`` ("norm" or "per_axis").
         ``epuck2``: see :func:`leaderlab.dynamics._epuck2.run`. ``physical``: the ``epuck2``
@@ -133,11 +140,15 @@ def simulate(net, leaders, *, model="euler", error=ERROR, dt=DT, max_steps=PAPER
     >>> r.converged, r.steps == round(r.time / 1e-3)
     (True, True)
     """
+    if progress is not None and not callable(progress):
+        raise LeaderlabError(f"progress == {progress!r}, must be a callable progress(steps_done, max_steps) or None")
     job = _Job(net, leaders, model=model, error=error, dt=dt, max_steps=max_steps,
                criterion=criterion, initial=initial, record_every=record_every, seed=seed,
                model_options=model_options, formation=(formation, shift, rotation))
     if job.done is not None:
         return job.done
+    if progress is not None:
+        job.problem = dataclasses.replace(job.problem, progress=progress)
     # Small dense problems (the models' eigendecompositions and products) with one BLAS thread.
     with blas_threads_for(job.problem.followers.size):
         out = job.run(job.problem, seed=seed, **job.options)

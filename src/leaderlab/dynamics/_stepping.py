@@ -11,13 +11,25 @@ from .._declare import CONVERGED, MAX_STEPS
 from ._kernels._linear import linear_loop, linear_record
 from ._kernels._linear_batch import linear_batch
 
-__all__ = ["run_chunks", "run_recorded", "step_linear", "step_linear_many", "LinearSteps",
+__all__ = ["run_chunks", "progress_chunk", "PROGRESS_WORK", "run_recorded", "step_linear", "step_linear_many", "LinearSteps",
            "run_linear", "not_converged_reason", "outcome", "RECORD_BLOCK_BYTES"]
+
+
+#: About this many entry updates (Laplacian entries and agents, per step) between two calls of a
+#: run's ``progress``: a chunk of a fraction of a second, and one Python round trip per chunk.
+PROGRESS_WORK = 2**24
+
+
+def progress_chunk(problem):
+    """Steps between two calls of ``problem.progress``: :data:`PROGRESS_WORK` over one step's
+    work (Laplacian entries and agents), at least 64."""
+    return max(64, PROGRESS_WORK // (int(problem.indices.size) + problem.n))
 
 
 def run_chunks(problem, kernel_call, state):
     """Drive a compiled loop to ``max_steps``, in chunks of ``record_every`` steps when a
-    trajectory is recorded (so nothing is preallocated for ``max_steps``).
+    trajectory is recorded (so nothing is preallocated for ``max_steps``), or of
+    :func:`progress_chunk` steps with ``problem.progress`` (called after each).
 
     ``kernel_call(state, n_steps) -> (steps_done, met, max_speed, new_state)``. Returns
     ``(steps, met, max_speed, state, trajectory, trajectory_steps)``.
@@ -25,6 +37,16 @@ def run_chunks(problem, kernel_call, state):
     r = problem.record_every
     total = 0
     vmax = 0.0
+    if r is None and problem.progress is not None:
+        # The loops stop and resume exactly: the chunks step the same states as one call.
+        chunk = progress_chunk(problem)
+        while True:
+            steps, met, sp_, state = kernel_call(state, min(chunk, problem.max_steps - total))
+            total += steps
+            vmax = max(vmax, sp_)
+            problem.progress(total, problem.max_steps)
+            if met or total >= problem.max_steps or steps == 0:
+                return total, met, vmax, state, None, None
     if r is None:
         steps, met, sp_, state = kernel_call(state, problem.max_steps)
         return steps, met, sp_, state, None, None

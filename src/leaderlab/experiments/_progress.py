@@ -9,7 +9,7 @@ import sys
 import threading
 import time
 
-__all__ = ["Progress", "format_duration", "say"]
+__all__ = ["Progress", "RunProgress", "format_duration", "say"]
 
 #: Seconds between progress lines when stderr is not a terminal.
 LOG_INTERVAL = 20.0
@@ -146,6 +146,44 @@ class Progress:
             self.update(0, force=True)
             self.stream.write("\n")
             self.stream.flush()
+
+
+class RunProgress:
+    """Progress of one long run, as ``simulate(..., progress=RunProgress(...))`` calls it
+    between chunks of steps: a line ``leaderlab: simulating: ...`` (simulated time of the budget,
+    steps per second, the time left at most) every ``log_interval`` seconds of ``clock``, on
+    a terminal or not; nothing when quiet or before the first interval has passed.
+
+    >>> import io
+    >>> out, now = io.StringIO(), [0.0]
+    >>> tell = RunProgress(1e-3, stream=out, clock=lambda: now[0])
+    >>> now[0] = 25.0
+    >>> tell(50_000, 2_000_000)
+    >>> print(out.getvalue(), end='')
+    leaderlab: simulating: 50 s of 2000 s simulated (2.5%), 2e+03 steps/s, at most 16m 15s left
+    """
+
+    def __init__(self, dt, *, quiet=False, stream=None, log_interval=LOG_INTERVAL, clock=time.perf_counter):
+        self.dt = float(dt)
+        self.quiet = quiet
+        self.stream = sys.stderr if stream is None else stream
+        self.log_interval = float(log_interval)
+        self.clock = clock
+        self.t0 = self._last = clock()
+        self.lines = 0
+
+    def __call__(self, steps, max_steps):
+        now = self.clock()
+        if self.quiet or now - self._last < self.log_interval:
+            return
+        self._last = now
+        rate = steps / (now - self.t0) if now > self.t0 else 0.0
+        left = (max_steps - steps) / rate if rate > 0 else float("nan")
+        self.stream.write(f"leaderlab: simulating: {steps * self.dt:.4g} s of {max_steps * self.dt:.4g} s "
+                          f"simulated ({100 * steps / max(max_steps, 1):.1f}%), {rate:.3g} steps/s, "
+                          f"at most {format_duration(left)} left\n")
+        self.stream.flush()
+        self.lines += 1
 
 
 class Heartbeat:

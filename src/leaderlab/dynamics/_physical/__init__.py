@@ -120,7 +120,7 @@ from .._avoidance import AVOIDANCE_OPTIONS, avoidance_info, barrier_of, check_av
 from .._epuck2 import AXLE, OFFSET, ROBOT_OPTIONS, WHEEL_MAX, WHEEL_RADIUS, check_headings, robot_options
 from .._kernels._common import planar_workspace
 from .._kernels._offsets import offset_bias
-from .._stepping import not_converged_reason
+from .._stepping import not_converged_reason, progress_chunk
 from ._loop import (BUDGET, F_LEAD2, F_MAX_V2, F_MAX_W, F_MIN_D2, F_SQ0, F_SQ1, I_CONTACTS,
                     I_LAST_SAMPLE, I_STEPS, I_STREAK, I_TOUCH, MET, SETTLED, Params, Tracks,
                     body_loop, separate)
@@ -452,7 +452,16 @@ def run(problem, *, seed=None, validate_only=False, wheel_radius=WHEEL_RADIUS, a
     traj, traj_th, tsteps = None, None, None
     # an impossible set-up, or a formation blocked for good, is not stepped
     max_steps = 0 if (sim.blocked or sim.impossible) else problem.max_steps
-    if r is None:
+    if r is None and problem.progress is not None:
+        # body_loop resumes exactly where it returned: the chunks step what one call would.
+        chunk = progress_chunk(problem)
+        while True:
+            before = int(it[I_STEPS])
+            status = sim.loop(min(chunk, max_steps - before))
+            problem.progress(int(it[I_STEPS]), max_steps)
+            if status != BUDGET or int(it[I_STEPS]) >= max_steps or int(it[I_STEPS]) == before:
+                break
+    elif r is None:
         status = sim.loop(max_steps)
     else:
         first = sim.snapshot()
@@ -466,6 +475,8 @@ def run(problem, *, seed=None, validate_only=False, wheel_radius=WHEEL_RADIUS, a
                 traj.append(pts)
                 traj_th.append(th)
                 tsteps.append(total)
+            if problem.progress is not None:
+                problem.progress(total, max_steps)
             if status != BUDGET or total >= max_steps or total == before:
                 break
         traj = np.stack(traj)
