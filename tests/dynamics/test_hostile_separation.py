@@ -93,3 +93,88 @@ def test_a_crowd_on_one_point_separates_as_the_double_loop():
     ra = separate(a, movable, 0.037, np.zeros(4), False, 10_000)
     rb = plain_separate(b, movable, 0.037, np.zeros(4), False, 10_000)
     assert ra == rb and np.array_equal(a, b)
+
+
+# -- crowds (issue 27: 2,000 robots on one point were 'impossible') -----------------------------------
+
+from leaderlab.dynamics._physical import OFFSET  # noqa: E402
+from leaderlab.dynamics._physical._loop import CROWD, spread_crowds  # noqa: E402
+
+
+@pytest.mark.parametrize("name, n, side, arena, radius", CASES, ids=[c[0] for c in CASES])
+def test_only_a_crowd_that_cannot_separate_is_spread(name, n, side, arena, radius):
+    # Five of the six cases have no crowd: their runs separate exactly as above (spread_crowds
+    # moves nothing). The sixth, 120 on one point, is one: separate() alone runs out of rounds.
+    rng = np.random.default_rng(n)
+    c = rng.uniform(0, side, (n, 2)) + (1e7 if name == "far from the origin" else 0.0)
+    before = c.copy()
+    movable = rng.uniform(size=n) > 0.1
+    placed = spread_crowds(c, movable, radius)
+    if name != "one point":
+        assert placed == 0 and np.array_equal(c, before)
+        return
+    assert placed == n
+    assert separate(before, movable, radius, np.zeros(4), False, 10_000) == 10_001
+    assert separate(c, movable, radius, np.zeros(4), False, 10_000) == 0
+
+
+@pytest.mark.parametrize("n, headings", [(2000, False), (3000, False), (2000, True), (3000, True)])
+def test_a_crowd_on_one_point_spreads_on_a_spiral(n, headings):
+    from scipy.spatial import cKDTree
+
+    radius = 0.037
+    rng = np.random.default_rng(n)
+    c = np.full((n, 2), 3.0)
+    if headings:  # one point for every robot, the bodies' centres OFFSET behind it
+        th = rng.uniform(-np.pi, np.pi, n)
+        c -= OFFSET * np.stack([np.cos(th), np.sin(th)], axis=1)
+    start = c.copy()
+    movable = np.ones(n, dtype=np.bool_)
+    movable[[7, 11]] = False  # two leaders: the first stays, the other goes next to it
+    placed = spread_crowds(c, movable, radius)
+    rounds = separate(c, movable, radius, np.zeros(4), False, 10_000)
+    # the spiral leaves the separation no overlapping pair: its first round finds none (the work
+    # is the sort and one round of the hash grid, not 10,000 rounds of n^2 / 2 pairs)
+    assert placed == n and rounds == 0
+    d = cKDTree(c).query(c, k=2)[0][:, 1]
+    assert d.min() >= 2 * radius  # no overlap at all (0.5 mm allowed)
+    assert np.array_equal(c[7], start[7])
+    # within 30% of the radius of the densest packing of n discs about the leader
+    hexagonal = 2 * radius * np.sqrt(n * np.sqrt(3) / 2 / np.pi)
+    assert np.linalg.norm(c - start[7], axis=1).max() <= 1.3 * hexagonal
+
+
+def test_a_crowd_moves_and_its_neighbours_do_not():
+    rng = np.random.default_rng(5)
+    crowd = 0.01 * rng.uniform(size=(CROWD + 1, 2))  # one cell, one more than CROWD
+    others = rng.uniform(2.0, 9.0, (30, 2))
+    c = np.vstack([crowd, others])
+    before = c.copy()
+    movable = np.ones(len(c), dtype=np.bool_)
+    assert spread_crowds(c, movable, 0.037) == CROWD + 1
+    assert np.array_equal(c[CROWD + 1:], before[CROWD + 1:])
+    # the body nearest the centroid goes to the centroid, the others around it
+    centroid = crowd.mean(axis=0)
+    first = np.argmin(np.hypot(*(crowd - centroid).T))
+    assert np.allclose(c[first], centroid, rtol=0, atol=1e-15)
+    one_less = np.vstack([crowd[:CROWD], others])
+    assert spread_crowds(one_less.copy(), movable[:-1], 0.037) == 0
+
+
+def test_a_crowd_on_one_point_runs_and_a_too_small_arena_stays_impossible():
+    import leaderlab as ll
+
+    n = 300  # 100 on one point with random headings still separate by pushing: no crowd
+    net = ll.random_geometric_network(n, side=1.0, radius=0.3, seed=4)
+    r = ll.simulate(net, [0], model="physical", initial=np.full((n, 2), 0.5), max_steps=0, seed=1)
+    # spread: the limit of 300 robots on one point cannot hold bodies (infeasible), but the
+    # start can (not impossible); the leader stays
+    assert r.status == "infeasible" and r.info["crowd_at_start"] == n
+    assert r.info["separation_rounds"] == 0 and r.info["max_overlap"] == 0.0
+    assert r.info["initial_shift"] > 0.5 and r.info["leaders_moved_at_start"] is False
+    small = ll.simulate(net, [0], model="physical", initial=np.full((n, 2), 0.5), max_steps=0, seed=1,
+                        arena=[0.3, 0.3, 0.7, 0.7])
+    assert small.status == "impossible" and "cannot hold 300 bodies" in small.reason
+    fits = ll.simulate(net, [0], model="physical", initial=np.full((n, 2), 1.5), max_steps=0, seed=1,
+                       arena=[0.0, 0.0, 3.0, 3.0])
+    assert fits.status == "infeasible" and fits.info["crowd_at_start"] == n

@@ -60,7 +60,12 @@ at full speed; every run reports its ``min_distance``.
 Initial overlaps: the network's positions are the controlled points, so two bodies may start
 overlapping. Before the first step they are separated (each overlapping pair pushed apart along
 the line of centres, followers first; leaders only when two leaders overlap), and the largest
-shift is reported as ``info["initial_shift"]``. When leaders had to move, the limit state is
+shift is reported as ``info["initial_shift"]``. A crowd (more than 64 centres within a cell two
+radii wide, as when many robots start on one point) cannot be unpacked by pushing pairs: its
+bodies are first placed on a sunflower spiral about its first leader or its centroid, at least
+two radii apart (``_loop.spread_crowds``; their count is ``info["crowd_at_start"]``). Only an arena
+smaller than the discs' densest packing, or bodies that still overlap after all that, are
+``impossible``. When leaders had to move, the limit state is
 that of the moved leaders (``info["leaders_moved_at_start"]``).
 
 Formations
@@ -123,7 +128,7 @@ from .._kernels._offsets import offset_bias
 from .._stepping import not_converged_reason, progress_chunk
 from ._loop import (BUDGET, F_LEAD2, F_MAX_V2, F_MAX_W, F_MIN_D2, F_SQ0, F_SQ1, I_CONTACTS,
                     I_LAST_SAMPLE, I_STEPS, I_STREAK, I_TOUCH, MET, SETTLED, Params, Tracks,
-                    body_loop, separate)
+                    body_loop, separate, spread_crowds)
 from ._pymunk import READ_FIELDS as RF
 from ._pymunk import Engine, engine_read
 
@@ -324,6 +329,8 @@ class _Simulation:
         centres = np.ascontiguousarray(problem.x0 - offset * h0)
         start = centres.copy()
         arena_arr = np.asarray(arena if arena is not None else (0.0, 0.0, 0.0, 0.0), dtype=np.float64)
+        # Crowds (bodies piled on a spot) first onto a spiral: pushing pairs apart cannot unpack them.
+        self.spread = spread_crowds(centres, ~is_leader, radius)
         self.rounds = separate(centres, ~is_leader, radius, arena_arr, arena is not None, 10_000)
         self.impossible = impossible_start(centres, radius, arena)
         self.shift = np.linalg.norm(centres - start, axis=1)
@@ -524,6 +531,8 @@ def run(problem, *, seed=None, validate_only=False, wheel_radius=WHEEL_RADIUS, a
                    "iterations": params["iterations"], "traction_accel": sim.amax,
                    "traction_angular_accel": sim.alpha_max},
     }
+    if sim.spread:
+        info["crowd_at_start"] = sim.spread  # bodies of crowds put on a spiral
     if sim.bar is not None:
         info["avoidance"] = avoidance_info(sim.bar)
     out = dict(

@@ -1,6 +1,8 @@
 """The compiled loop of ``physical``: the robots' control, their trackers and the engine's step,
 with no Python per step (:func:`body_loop`); and the separation of overlapping bodies before
-the first step (:func:`separate`)."""
+the first step (:func:`spread_crowds`, then :func:`separate`)."""
+
+import math
 
 from typing import NamedTuple
 
@@ -13,7 +15,7 @@ from .._kernels._offsets import unbias
 from ._pymunk import READ_FIELDS as RF
 from ._pymunk import read_bodies, step_engine, write_velocities
 
-__all__ = ["Params", "Tracks", "body_loop", "separate", "BUDGET", "MET", "SETTLED"]
+__all__ = ["Params", "Tracks", "body_loop", "separate", "spread_crowds", "CROWD", "BUDGET", "MET", "SETTLED"]
 
 # Status codes of the loop.
 BUDGET, MET, SETTLED = 0, 1, 2
@@ -405,3 +407,90 @@ def separate(c, movable, radius, arena, has_arena, max_rounds):
         if not moved:
             return rnd
     return max_rounds + 1
+
+
+#: Vogel's sunflower, point k at ``c sqrt(k + 1/2)`` and angle ``k`` golden angles, has no two
+#: points closer than 1.546 c (1.675 c for three points, 1.810 c for two; measured up to 20,000
+#: points): a scale of 0.65 times the spacing keeps every pair at least the spacing apart, in a
+#: disc 24% wider than the densest (hexagonal) packing of the same bodies.
+SPIRAL_SCALE = 0.65
+GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
+
+
+#: More centres than this in one cell of side ``2 radius`` make a crowd: :func:`separate` takes
+#: about 1.8 g^2 rounds for g bodies on one point (64: 7,404 rounds; 75 or more use up its 10,000).
+CROWD = 64
+
+
+def spread_crowds(c, movable, radius):
+    """Place crowds of bodies (in place) on a sunflower spiral, at least ``2 radius`` (to 1e-9
+    m) apart, and return how many bodies were placed.
+
+    A crowd is a group of grid cells of side ``2 radius`` (adjacent, diagonals included) each
+    holding more than :data:`CROWD` centres, and the cells around them: pushing pairs apart (:func:`separate`) cannot
+    unpack it within its rounds, and 2,000 bodies on one point were reported impossible. Its
+    bodies go on one spiral: immovable ones (leaders) first, in index order, then the others by
+    their distance from the centre, so that the spiral keeps them roughly where they were. The
+    centre is the first immovable body's position (it stays) or the crowd's centroid. Bodies
+    farther than one cell from a crowd do not move: set-ups without a crowd separate exactly as before. Sorting
+    finds the cells: O(n log n).
+    """
+    n = c.shape[0]
+    if n <= CROWD:
+        return 0
+    size = 2.0 * radius + 1e-9
+    with np.errstate(invalid="ignore", over="ignore"):
+        q = np.floor(c / size)
+    ok = np.all(np.isfinite(q) & (np.abs(q) < 2.0**62), axis=1)
+    if not ok.any():
+        return 0
+    cells, inverse, counts = np.unique(q[ok].astype(np.int64), axis=0, return_inverse=True, return_counts=True)
+    dense = np.flatnonzero(counts > CROWD)
+    if dense.size == 0:
+        return 0
+    # groups of adjacent dense cells (union-find over the few dense ones)
+    where = {tuple(cells[d]): t for t, d in enumerate(dense)}
+    parent = list(range(dense.size))
+
+    def root(t):
+        while parent[t] != t:
+            parent[t] = parent[parent[t]]
+            t = parent[t]
+        return t
+
+    for t, d in enumerate(dense):
+        cx, cy = cells[d]
+        for ox in (-1, 0, 1):
+            for oy in (-1, 0, 1):
+                u = where.get((cx + ox, cy + oy))
+                if u is not None:
+                    parent[root(u)] = root(t)
+    group_of_cell = np.full(cells.shape[0], -1, dtype=np.int64)
+    group_of_cell[dense] = [root(t) for t in range(dense.size)]
+    # the cells around a crowd join it (their bodies overlap its edge)
+    index = {tuple(cell): j for j, cell in enumerate(cells.tolist())}
+    for t, d in enumerate(dense):
+        cx, cy = cells[d]
+        for ox in (-1, 0, 1):
+            for oy in (-1, 0, 1):
+                j = index.get((cx + ox, cy + oy))
+                if j is not None and group_of_cell[j] < 0:
+                    group_of_cell[j] = group_of_cell[d]
+    group = np.full(n, -1, dtype=np.int64)
+    group[np.flatnonzero(ok)] = group_of_cell[inverse.reshape(-1)]
+    step = SPIRAL_SCALE * size
+    placed = 0
+    for g in np.unique(group[group >= 0]):
+        who = np.flatnonzero(group == g)
+        fixed = who[~movable[who]]
+        centre = c[fixed[0]].copy() if fixed.size else c[who].mean(axis=0)
+        dist = np.hypot(c[who, 0] - centre[0], c[who, 1] - centre[1])
+        # immovable first (by index), then by distance from the centre, then by index
+        who = who[np.lexsort((who, dist, movable[who]))]
+        k = np.arange(who.size, dtype=np.float64)
+        r = np.sqrt(k + 0.5)
+        # the spiral shifted so that its point 0 is the centre
+        c[who, 0] = centre[0] + step * (r * np.cos(k * GOLDEN_ANGLE) - math.sqrt(0.5))
+        c[who, 1] = centre[1] + step * (r * np.sin(k * GOLDEN_ANGLE))
+        placed += who.size
+    return placed
