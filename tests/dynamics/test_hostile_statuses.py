@@ -1,6 +1,7 @@
 """Non-finite states and physically impossible set-ups are statuses of their own (issue 27),
 never ``converged = True``."""
 
+import functools
 import math
 
 import numpy as np
@@ -48,9 +49,13 @@ def test_non_finite_states_are_their_own_status(net, monkeypatch):
 
     real = _euler.run
 
-    def nan_run(problem, *, seed=None, validate_only=False, method="auto"):
+    # run's signature kept (functools.wraps): the registry checks the declared OPTIONS against it,
+    # and this test must not depend on another test having cached that check first.
+    @functools.wraps(real)
+    def nan_run(problem, **options):
         # a model whose run ends with NaN states and says it converged
-        out = real(problem, seed=seed, validate_only=validate_only, method=method)
+        out = real(problem, **options)
+        validate_only = options.get("validate_only", False)
         if validate_only:
             return out
         out["final_state"] = np.full_like(out["final_state"], np.nan)
