@@ -180,11 +180,33 @@ def _die_with_parent(parent):
     threading.Thread(target=watch, daemon=True, name="leaderlab-parent-watch").start()
 
 
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class _signals_blocked:
+    """Block Ctrl-C and SIGTERM in this thread (and so in processes it spawns, which inherit the
+    mask) for the ``with`` block; where ``pthread_sigmask`` does not exist, do nothing."""
+
+    def __enter__(self):
+        self._old = (signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+                     if hasattr(signal, "pthread_sigmask") else None)
+        return self
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, self._old)
+        return False
+
+
 def _init_worker(fn, shared, parent=None):
     # Ctrl-C and SIGTERM sent to the process group are the client's to handle: it stops after
-    # the running tasks and then ends the workers itself (with SIGKILL).
+    # the running tasks and then ends the workers itself (with SIGKILL). Ignored first, then
+    # unblocked (the client starts workers with them blocked): one that came during the start
+    # is discarded here.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)
     if parent is not None:
         _die_with_parent(parent)
     limit_threads()
@@ -285,7 +307,12 @@ class ProcessExecutor:
         running = {}
         try:
             # A no-op per worker, queued first: the first to finish says a worker has started.
-            ready = [self._pool.submit(_worker_ready) for _ in range(self.workers)]
+            # The first submit starts every worker (spawn); with Ctrl-C and SIGTERM blocked
+            # meanwhile, a signal that comes while a worker is still importing stays pending
+            # until _init_worker ignores it (else: a KeyboardInterrupt traceback from the worker).
+            # Here it is delivered when the block ends, and handled as before.
+            with _signals_blocked():
+                ready = [self._pool.submit(_worker_ready) for _ in range(self.workers)]
             while pending and len(running) < window:
                 item = pending.next()
                 running[self._pool.submit(_call_in_worker, item)] = item
