@@ -39,6 +39,31 @@ def plain_spacing(net, leaders):
     return closest_pair(full)
 
 
+def plain_spacings(net, k):
+    """``plain_spacing`` of every k-subset in lexicographic order, the solves and closest pairs
+    stacked (the same dense solve and O(n^2) closest pair per set, without a Python loop over
+    the sets)."""
+    sets = np.array(list(itertools.combinations(range(net.n), k)), dtype=np.int64).reshape(-1, k)
+    lap = net.laplacian.toarray()
+    keep = np.ones((len(sets), net.n), dtype=bool)
+    keep[np.arange(len(sets))[:, None], sets] = False
+    f = np.nonzero(keep)[1].reshape(len(sets), net.n - k)
+    full = np.broadcast_to(net.positions, (len(sets), net.n, 2)).copy()
+    if k < net.n:
+        rhs = -lap[f[:, :, None], sets[:, None, :]] @ net.positions[sets]
+        full[np.arange(len(sets))[:, None], f] = np.linalg.solve(lap[f[:, :, None], f[:, None, :]], rhs)
+    d = np.sqrt(((full[:, :, None, :] - full[:, None, :, :]) ** 2).sum(axis=-1))
+    iu = np.triu_indices(net.n, 1)
+    return d[:, iu[0], iu[1]].min(axis=1)
+
+
+def test_stacked_spacings_are_the_plain_ones_bit_for_bit():
+    net = small(5)
+    for k in (1, 6, 11):
+        got = plain_spacings(net, k)
+        assert got.tolist() == [plain_spacing(net, c) for c in every_set(net, k)]
+
+
 def every_set(net, k):
     return [np.array(c, dtype=np.int64) for c in itertools.combinations(range(net.n), k)]
 
@@ -116,7 +141,7 @@ def test_feasible_rate_against_every_subset():
         net = small(seed)
         for k in range(1, 12):
             sets = every_set(net, k)
-            spacing = np.array([plain_spacing(net, c) for c in sets])
+            spacing = plain_spacings(net, k)
             feasible = [c for c, s in zip(sets, spacing) if s >= THRESHOLD]
             res = feasible_rate_search(net, k)
             assert res.threshold == THRESHOLD

@@ -63,7 +63,11 @@ def test_grounded_laplacian_blocks():
     assert (l_ff != l_ff.T).nnz == 0
 
 
-@pytest.mark.parametrize("n", [200, 1200, 3000])
+# 200: nf <= 400, "auto" is dense; 1700: "auto" is shift-invert, and n > 1600 = 4 DENSE_MAX takes
+# the dense method's uncached slice (the n = 1200 and 3000 cases add size only: each costs dense
+# eigendecompositions of 1200 and 3000 followers, about 3 min at 3000, so they are slow).
+@pytest.mark.parametrize("n", [200, 1700, pytest.param(1200, marks=pytest.mark.slow),
+                               pytest.param(3000, marks=pytest.mark.slow)])
 def test_dense_and_sparse_agree_on_geometric_networks(n):
     side = 10 * math.sqrt(n / 100)
     net = ll.random_geometric_network(n, side=side, seed=n)
