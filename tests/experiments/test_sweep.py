@@ -422,20 +422,42 @@ def _as_recorded(db):
     return df.sort_values(["repetition", "k", "method", "model"]).reset_index(drop=True)
 
 
-@pytest.mark.parametrize("executor,workers", [("serial", 1), ("processes", 2)])
-def test_paper_quick_rows_equal_those_before_the_speed_work(executor, workers, tmp_path):
+# By default each executor runs the record's six methods at half the ks (serial the odd k,
+# 2 worker processes the even k: every row of the record is checked once, at the cost of one
+# run); the whole preset under each executor is slow. Rows depend on (repetition, k, method,
+# model) only (seeds keyed by the task), so a subset of ks or methods gives the record's rows.
+@pytest.mark.parametrize("executor,workers,ks", [
+    ("serial", 1, [1, 3, 5, 7, 9]),
+    ("processes", 2, [2, 4, 6, 8]),
+    pytest.param("serial", 1, None, marks=pytest.mark.slow),
+    pytest.param("processes", 2, None, marks=pytest.mark.slow),
+])
+def test_paper_quick_rows_equal_those_before_the_speed_work(executor, workers, ks, tmp_path):
     """Every row of ``paper-quick`` of its original six methods (1080: 540 tasks, euler and
     saturated), every column of the record but the timings, floats bit for bit, against the rows
     the code before grouped tasks, the batched kernel, greedy prefixes and the compiled subset
     search computed (commit 4e40d8b, recorded in data/paper_quick_rows.csv.gz). Methods and
-    columns added to the preset since are not in the record."""
-    from leaderlab.experiments._presets import preset
+    columns added to the preset since are not in the record. With ``ks``, the record's six
+    methods only, at those k."""
+    import tomllib
+
+    from leaderlab.experiments._presets import preset, preset_text
 
     expected = pd.read_csv(PAPER_QUICK_ROWS, keep_default_na=False, na_values=[])
-    run_sweep(preset("paper-quick"), tmp_path / "q.sqlite", executor=executor, workers=workers, quiet=True)
+    assert len(expected) == 1080 and expected["method"].nunique() == 6
+    if ks is None:
+        config = preset("paper-quick")
+    else:
+        config = tomllib.loads(preset_text("paper-quick"))
+        assert set(config["methods"]) > set(expected["method"])
+        config["methods"] = {m: v for m, v in config["methods"].items() if m in set(expected["method"])}
+        config["ks"] = ks
+        expected = expected[expected["k"].isin(ks)].reset_index(drop=True)
+        assert len(expected) == 120 * len(ks)
+    run_sweep(config, tmp_path / "q.sqlite", executor=executor, workers=workers, quiet=True)
     got = _as_recorded(tmp_path / "q.sqlite")
     got = got[got["method"].isin(set(expected["method"]))].reset_index(drop=True)
-    assert len(got) == len(expected) == 1080 and expected["method"].nunique() == 6
+    assert len(got) == len(expected)
     for col in expected.columns:
         want = expected[col].tolist()
         have = got[col].tolist()
