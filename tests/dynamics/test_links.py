@@ -195,8 +195,9 @@ def _pairs_mask(pairs, n):
 
 
 # Ten paper networks; the reference loop builds a Network at every change (thousands per run),
-# so seven of them run with the slow tests.
-@pytest.mark.parametrize("seed", [*range(3), *(pytest.param(s, marks=pytest.mark.slow) for s in range(3, 10))])
+# so eight of them run with the slow tests (seed 2 alone took 82 s in CI, seeds 0 and 1 about a
+# second each).
+@pytest.mark.parametrize("seed", [*range(2), *(pytest.param(s, marks=pytest.mark.slow) for s in range(2, 10))])
 def test_kernel_against_the_plain_numpy_loop(seed):
     net = ll.random_geometric_network(100, seed=seed)
     leaders = ll.select_leaders(net, 5, "kmeans", seed=seed)

@@ -10,9 +10,9 @@ set are built as ``Network.laplacian`` builds them (degrees summed in column ord
 the diagonal, no stored zeros), so the initial network's links give its rows exactly (tested).
 """
 
-import numba
 import numpy as np
 
+from ..._jit import njit
 from ._common import criterion_met2
 from ._linear import _cap2
 
@@ -24,7 +24,7 @@ _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def pair_weight(key, n, i, j, high):
     """:func:`leaderlab.spectral._moving.pair_weights` for one pair (``i < j``)."""
     z = np.uint64(key) + (np.uint64(i) * np.uint64(n) + np.uint64(j) + np.uint64(1)) * _GOLDEN
@@ -35,7 +35,7 @@ def pair_weight(key, n, i, j, high):
     return high * (1.0 - u)
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def _find(indptr, indices, i, j):
     """Position of column ``j`` in the sorted row ``i``, or -1."""
     lo = indptr[i]
@@ -52,7 +52,7 @@ def _find(indptr, indices, i, j):
     return -1
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def pair_candidates(x, reach):
     """The pairs ``(i, j)``, ``i < j``, at distance ``sqrt(dx*dx + dy*dy) <= reach`` at the
     positions ``x`` ((n, 2)), sorted by ``(i, j)``, found by a cell list: cells at least
@@ -126,7 +126,7 @@ def pair_candidates(x, reach):
     return ci[:q].copy(), cj[:q].copy()
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _candidate_weights(n, ci, cj, b_indptr, b_indices, b_data, key, high):
     """Each candidate pair's one weight: the initial network's, else :func:`pair_weight`."""
     w = np.empty(ci.size)
@@ -136,7 +136,7 @@ def _candidate_weights(n, ci, cj, b_indptr, b_indices, b_data, key, high):
     return w
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _was_linked(ci, cj, indptr, indices):
     out = np.zeros(ci.size, np.bool_)
     for q in range(ci.size):
@@ -144,7 +144,7 @@ def _was_linked(ci, cj, indptr, indices):
     return out
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _link_flags(x, ci, cj, radius, reach, was, out):
     """Which candidates are linked at ``x``: within ``radius``, or within ``reach`` if linked
     before (``was``). Returns how many differ from ``was``."""
@@ -162,7 +162,7 @@ def _link_flags(x, ci, cj, radius, reach, was, out):
     return diff
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _symmetric_csr(n, ci, cj, cw, flags):
     """The CSR arrays (sorted columns) of the symmetric weights of the flagged pairs."""
     lower = np.zeros(n, np.int64)
@@ -194,7 +194,7 @@ def _symmetric_csr(n, ci, cj, cw, flags):
     return indptr, indices, weights
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def link_rows(x, radius, reach, old_indptr, old_indices, b_indptr, b_indices, b_data, key, high):
     """The links at the positions ``x`` ((n, 2)), as the CSR arrays of the symmetric weights
     ``(indptr, indices, weights)``, columns sorted, no diagonal.
@@ -212,7 +212,7 @@ def link_rows(x, radius, reach, old_indptr, old_indices, b_indptr, b_indices, b_
     return _symmetric_csr(n, ci, cj, cw, flags)
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def lost_followers(indptr, indices, leader_mask):
     """Followers with no path to a leader in the links (breadth-first from every leader)."""
     n = indptr.size - 1
@@ -236,7 +236,7 @@ def lost_followers(indptr, indices, leader_mask):
     return n - t
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _pairwise(a, lo, n):
     """numpy's pairwise sum of ``a[lo:lo + n]`` (``pairwise_sum`` in its loops), operation for
     operation: eight accumulators up to 128 terms, halves above."""
@@ -275,7 +275,7 @@ def _pairwise(a, lo, n):
     return _pairwise(a, lo, n2) + _pairwise(a, lo + n2, n - n2)
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def laplacian_rows(indptr, indices, weights):
     """The CSR Laplacian ``D - W`` of the weights' CSR arrays (sorted columns), as
     ``Network.laplacian`` stores it: each degree as scipy's row sum computes it (numpy's
@@ -310,7 +310,7 @@ def laplacian_rows(indptr, indices, weights):
     return l_indptr, l_indices[:q].copy(), l_data[:q].copy()
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def initial_candidates(x, radius, reach, skin, b_indptr, b_indices, b_data, key, high):
     """The loop's ``cand`` at the initial positions (links within ``radius``) and the links'
     weight arrays."""
@@ -324,7 +324,7 @@ def initial_candidates(x, radius, reach, skin, b_indptr, b_indices, b_data, key,
     return (ci, cj, cw, flags, x.copy()), (w_ip, w_ix, w_d)
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def moving_steps(x, buf, followers, leader_mask, target, dt, error, use_norm, n_steps, start_step,
                  relink_every, cap_mode, vmax, top, radius, reach, skin, links, cand, base, key, high,
                  skip_first, check, sample_at):
