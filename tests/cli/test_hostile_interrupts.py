@@ -71,6 +71,13 @@ def test_workers_end_when_their_parent_is_killed(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
 
 
+def _default_sigint():
+    # Ctrl-C as a terminal gives it: a suite started in the background by a non-interactive shell
+    # (`cmd &`) inherits SIGINT ignored, and a Python started so keeps it ignored (rightly: the
+    # report stage then never sees Ctrl-C; this test failed so when CI ran under `nohup ... &`).
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _reproduce_until(tmp_path, marker, *argv):
     """Start ``leaderlab reproduce`` in its own session (stderr to a file) and wait until a line
     of its stderr contains ``marker``; ``(proc, log)``."""
@@ -78,7 +85,7 @@ def _reproduce_until(tmp_path, marker, *argv):
     fh = open(log, "w")
     proc = subprocess.Popen([sys.executable, "-m", "leaderlab", "reproduce", "--out", str(tmp_path / "out"),
                              "--workers", "2", *argv], stdout=subprocess.DEVNULL, stderr=fh,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_default_sigint)
     fh.close()
     deadline = time.monotonic() + 600
     while time.monotonic() < deadline and proc.poll() is None:
