@@ -43,6 +43,21 @@ def test_the_section_is_in_the_report_with_each_models_claims(dbs, tmp_path):
     assert "(`initial`; a layout is first spread so that no two robots are closer than 0.136 m) translated by (1, 0) m" in text
     names = {f.name for f in out["figures"]}
     assert {"formation_time", "formation_contacts"} <= names
+    # Each model's evaluable part of each claim has its row in the readings table: its status, the
+    # band's sentence, and the networks that would decide it when it is undecided.
+    section = text.split("## With bodies, keeping the shape")[1]
+    assert "| # | model | status | the 95% band, by k | networks that would decide the rest |" in section
+    n_parts = 0
+    for model, claims in out["formation_claims"].items():
+        for n, c in claims.items():
+            for part in c.parts:
+                if part.status == "not evaluable":
+                    continue
+                n_parts += 1
+                tail = part.power if part.status == "undecided" else "(decided at every k)"
+                assert f"| {n} | `{model}` | {part.status} | {part.sentence} | {tail} |" in section
+    readings = section.split("| # | model | status |")[1].split("\n\n")[0]
+    assert n_parts > 0 and readings.count("\n| ") == n_parts
 
 
 def test_time_figure_draws_each_models_mean_of_converged_runs(dbs, tmp_path):

@@ -107,6 +107,24 @@ def _limits_text(claim):
     return claim.status.upper() + (": " + "; ".join(bits) if bits else "")
 
 
+def readings_rows(number, claims):
+    """Rows of the readings table for claim ``number``: one per evaluable part of each
+    ``(model, Claim)``, its status, the band's sentence and the networks that would decide it."""
+    return [[str(number), f"`{who}`", part.status, part.sentence, part.power or "(decided at every k)"]
+            for who, c in claims for part in getattr(c, "parts", ()) if part.status != "not evaluable"]
+
+
+def readings_blocks(rows):
+    """The readings table and its lead paragraph; [] without rows."""
+    if not rows:
+        return []
+    return [("p", "Where each model's verdict comes from, and how many networks would decide the cells "
+                  "left undecided (the observed effects and spreads taken as true, 80% power at the "
+                  "band's level; `networks_needed`): a claim undecided here is one these networks "
+                  "cannot settle, not one shown false."),
+            ("table", ["#", "model", "status", "the 95% band, by k", "networks that would decide the rest"], rows)]
+
+
 def _fmt(x, digits=3):
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return "-"
@@ -203,12 +221,8 @@ def bodies_blocks(results, figures, *, roles=None, claims=None):
                     f"the same with `{r.model}`" if oc.status == bc.status else
                     f"`{r.model}`: {oc.status} (depends on how hard a stalled robot pushes)")
         rows.append(row + [verdict])
-        for who, c in [(points.model if points else "-", pc), (body.model, bc)] + [
-                (r.model, other_claims[r.model].get(n)) for r in others]:
-            for part in getattr(c, "parts", ()):
-                if part.status != "not evaluable":
-                    readings.append([str(n), f"`{who}`", part.status, part.sentence,
-                                     part.power or "(decided at every k)"])
+        readings += readings_rows(n, [(points.model if points else "-", pc), (body.model, bc)] + [
+            (r.model, other_claims[r.model].get(n)) for r in others])
         said.append(f"claim {n} {bc.status if bc else 'is not evaluable'}"
                     + "".join(f", with `{r.model}` {other_claims[r.model][n].status}" for r in others
                               if other_claims[r.model].get(n) is not None)
@@ -223,13 +237,7 @@ def bodies_blocks(results, figures, *, roles=None, claims=None):
     B.append(("table", ["#", "claim", f"points ({points.spec if points else '-'})",
                         f"bodies ({body.model}, {time})"] + [f"bodies ({r.model}, {time})" for r in others]
               + ["verdict"], rows))
-    if readings:
-        B.append(("p", "Where each model's verdict comes from, and how many networks would decide the cells "
-                       "left undecided (the observed effects and spreads taken as true, 80% power at the "
-                       "band's level; `networks_needed`): a claim undecided here is one these networks "
-                       "cannot settle, not one shown false."))
-        B.append(("table", ["#", "model", "status", "the 95% band, by k", "networks that would decide the rest"],
-                  readings))
+    B += readings_blocks(readings)
     feas = feasibility_table(results, roles)
     if feas:
         B.append(("h", 3, "Which leader sets fit the bodies"))

@@ -20,7 +20,7 @@ from .._roles import Role, resolve_roles
 from ..dynamics._formation import CLEARANCE
 from ..experiments._summaries import summarize
 from . import plot
-from ._bodies import _fmt, _limits_text, _verdict
+from ._bodies import _fmt, _limits_text, _verdict, readings_blocks, readings_rows
 from ._claims import evaluate_claims
 from ._figures import FigureRecord, _new_figure, _save
 
@@ -140,19 +140,21 @@ def formation_blocks(results, figures, *, roles=None, rendezvous=None, claims=No
             f"{int(rv['converged'].astype(bool).sum())} met Definition 1. That is why formations are needed: "
             "without them the paper's limit is not a place bodies can be.")))
     claims = formation_claims(results) if claims is None else claims
-    rows, said = [], []
+    rows, said, readings = [], [], []
     for n in LIMIT_CLAIMS:
         pc, bc = claims.get(points, {}).get(n), claims.get(body, {}).get(n)
         if pc is None and bc is None:
             continue
         text = (bc or pc).text
         rows.append([str(n), text, *[_limits_text(claims[m].get(n)) for m in models], _verdict(pc, bc)])
+        readings += readings_rows(n, [(m, claims[m].get(n)) for m in models])
         said.append(f"claim {n}: {_verdict(pc, bc)}")
     B.append(("h", 3, "The paper's physical-limit claims, points against bodies, keeping the shape"))
     B.append(("p", "Each claim checked by the same paired rules as the other claims (`evaluate_claims`), with one "
                    "model at a time playing \"with physical limits\" by its convergence time; the verdict compares "
                    f"`{points}` (points) with `{body}` (bodies)."))
     B.append(("table", ["#", "claim", *[f"`{m}`" for m in models], f"verdict ({points} against {body})"], rows))
+    B += readings_blocks(readings)
     c1p, c1b = claims.get(points, {}).get(1), claims.get(body, {}).get(1)
     if c1p is not None and c1b is not None:
         B.append(("p", (
