@@ -43,6 +43,7 @@ def test_the_section_is_in_the_report_with_each_models_claims(dbs, tmp_path):
     assert "(`initial`; a layout is first spread so that no two robots are closer than 0.136 m) translated by (1, 0) m" in text
     names = {f.name for f in out["figures"]}
     assert {"formation_time", "formation_contacts"} <= names
+    assert "3 networks, k = 1, 2, 3 methods" in text  # the run's ks as they are, not a range
     # Each model's evaluable part of each claim has its row in the readings table: its status, the
     # band's sentence, and the networks that would decide it when it is undecided.
     section = text.split("## With bodies, keeping the shape")[1]
@@ -73,6 +74,12 @@ def test_time_figure_draws_each_models_mean_of_converged_runs(dbs, tmp_path):
         g = rows[(rows["model"] == model) & rows["converged"].astype(bool)]
         means = g.groupby(["method", "k"])["time"].mean()
         assert np.all(np.isfinite(means.to_numpy())) and len(means) > 0
+
+
+def test_ks_are_a_range_only_when_contiguous():
+    from leaderlab.report._formations import _ks_text
+
+    assert _ks_text([3, 6, 9]) == "3, 6, 9" and _ks_text([1, 2, 3, 4]) == "1..4" and _ks_text([1, 2]) == "1, 2"
 
 
 def test_blocks_say_nothing_without_rows():

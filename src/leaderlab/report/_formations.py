@@ -45,6 +45,12 @@ def formation_claims(results, *, ks=None):
     return out
 
 
+def _ks_text(ks):
+    if len(ks) > 2 and ks == list(range(ks[0], ks[-1] + 1)):
+        return f"{ks[0]}..{ks[-1]}"
+    return ", ".join(str(k) for k in ks)
+
+
 def _methods(results):
     present = set(results["method"])
     return [m for m in plot.METHOD_LABELS if m in present] + sorted(present - set(plot.METHOD_LABELS))
@@ -61,7 +67,9 @@ def build_formation_figures(results, out_dir, *, formats=("png", "svg")):
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(4.2 * len(models) + 1.6, 4.4), dpi=110, layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(models), sharey=True))
+    # Own y-ranges: the bodies' times run 6-9 s above the points', whose 1% differences a shared
+    # axis flattens.
+    axes = np.atleast_1d(fig.subplots(1, len(models)))
     for ax, model in zip(axes, models):
         plot.plot_metric_vs_k(summary, "time", methods, model=model, ax=ax, title=f"{model}: time to the goal")
         ax.yaxis.set_tick_params(labelleft=True)
@@ -117,7 +125,7 @@ def formation_blocks(results, figures, *, roles=None, rendezvous=None, claims=No
         f"The paper's task with its shape kept: the formation (`{shape}`; a layout is first spread so that no two "
         f"robots are closer than {CLEARANCE:g} m) {moved} is the goal; the leaders stand at it; the followers start "
         f"at the layout and run the protocol on x - d (offsets d), whose rate is the paper's lambda_min(L_FF) and "
-        f"whose limit is the formation at the goal. {reps} networks, k = {ks[0]}..{ks[-1]}, "
+        f"whose limit is the formation at the goal. {reps} networks, k = {_ks_text(ks)}, "
         f"{results['method'].nunique()} methods, the same networks and leaders for every model; the time is "
         "Definition 1's, to the goal, with the paper's error.")))
     table = []
