@@ -76,12 +76,6 @@ def test_time_figure_draws_each_models_mean_of_converged_runs(dbs, tmp_path):
         assert np.all(np.isfinite(means.to_numpy())) and len(means) > 0
 
 
-def test_ks_are_a_range_only_when_contiguous():
-    from leaderlab.report._formations import _ks_text
-
-    assert _ks_text([3, 6, 9]) == "3, 6, 9" and _ks_text([1, 2, 3, 4]) == "1..4" and _ks_text([1, 2]) == "1, 2"
-
-
 def test_blocks_say_nothing_without_rows():
     import pandas as pd
 

@@ -22,6 +22,7 @@ from ..experiments._summaries import summarize
 from . import plot
 from ._bodies import _fmt, _limits_text, _verdict, readings_blocks, readings_rows
 from ._claims import evaluate_claims
+from ._decisions import ks_text
 from ._figures import FigureRecord, _new_figure, _save
 
 __all__ = ["formation_claims", "formation_blocks", "build_formation_figures"]
@@ -43,12 +44,6 @@ def formation_claims(results, *, ks=None):
                                  roles={**only, "limits": Role("limits", model)})
         out[model] = {c.number: c for c in claims}
     return out
-
-
-def _ks_text(ks):
-    if len(ks) > 2 and ks == list(range(ks[0], ks[-1] + 1)):
-        return f"{ks[0]}..{ks[-1]}"
-    return ", ".join(str(k) for k in ks)
 
 
 def _methods(results):
@@ -125,7 +120,7 @@ def formation_blocks(results, figures, *, roles=None, rendezvous=None, claims=No
         f"The paper's task with its shape kept: the formation (`{shape}`; a layout is first spread so that no two "
         f"robots are closer than {CLEARANCE:g} m) {moved} is the goal; the leaders stand at it; the followers start "
         f"at the layout and run the protocol on x - d (offsets d), whose rate is the paper's lambda_min(L_FF) and "
-        f"whose limit is the formation at the goal. {reps} networks, k = {_ks_text(ks)}, "
+        f"whose limit is the formation at the goal. {reps} networks, k = {ks_text(ks)}, "
         f"{results['method'].nunique()} methods, the same networks and leaders for every model; the time is "
         "Definition 1's, to the goal, with the paper's error.")))
     table = []
