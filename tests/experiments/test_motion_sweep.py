@@ -100,6 +100,12 @@ def test_the_report_section_from_the_rows(rows, tmp_path):
     table = next(b for b in blocks if b[0] == "table")
     assert [r[0] for r in table[2]] == ["1", "2", "3", "4", "5"]
     assert [r[2:] for r in table[2]] == [[claims[s][i].status for s in claims] for i in range(5)]
+    # Claim 1's readings: one row per setting and evaluable part, the part's own status, band
+    # sentence and power note.
+    readings = next(b for b in blocks if b[0] == "table" and b[1][0] == "setting")
+    want = [[SETTINGS[s][0], p.name, p.status, p.sentence, p.power or "(decided at every k)"]
+            for s in claims for p in claims[s][0].parts if p.status != "not evaluable"]
+    assert readings[2] == want and len(want) == 6
 
 
 def test_the_figure_draws_the_means_by_method_and_k(rows):

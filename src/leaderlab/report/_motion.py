@@ -161,6 +161,14 @@ def motion_blocks(results, figures=(), *, claims=None):
     k1 = [f"{SETTINGS[s][0]}: claim 1 {by_num[s][1].status} ({by_num[s][1].summary})"
           for s in claims if 1 in by_num[s]]
     B.append(("p", "**Does k-means still win?** " + " ".join(k1)))
+    readings = [[SETTINGS[s][0], part.name, part.status, part.sentence, part.power or "(decided at every k)"]
+                for s in claims if 1 in by_num[s] for part in by_num[s][1].parts if part.status != "not evaluable"]
+    if readings:
+        B.append(("p", "Where claim 1's verdicts come from, and how many networks would decide the cells left "
+                       "undecided (the observed effects and spreads taken as true, 80% power at the band's "
+                       "level): undecided here means these networks cannot settle it, not that it is false."))
+        B.append(("table", ["setting", "part", "status", "the 95% band, by k", "networks that would decide the rest"],
+                  readings))
     # The lag per method: the objective and the measurement side by side.
     present = _present(results)
     if "euler_moving" in present:
