@@ -45,11 +45,20 @@ class Progress:
     """Progress of ``total`` tasks of which ``done`` are finished already.
 
     ``update(n)`` adds n finished tasks; the bar is redrawn at most every ``interval`` seconds.
-    The rate and ETA count only the tasks finished in this session.
+    The rate is this session's tasks (those finished since, not the ``done`` before) over this
+    session's wall time, from ``start`` (a time of ``clock``; default: now).
+
+    >>> import io
+    >>> out, now = io.StringIO(), [100.0]
+    >>> bar = Progress(10, 4, stream=out, clock=lambda: now[0], start=90.0, log_interval=20)
+    >>> now[0] = 130.0
+    >>> bar.update(2)
+    >>> print(out.getvalue(), end='')
+    leaderlab: 6/10 tasks (60.0%), 0.05/s, ETA 1m 20s
     """
 
     def __init__(self, total, done=0, *, quiet=False, stream=None, interval=0.2, label="tasks",
-                 log_interval=LOG_INTERVAL, clock=time.perf_counter, ticker=False, eta=None):
+                 log_interval=LOG_INTERVAL, clock=time.perf_counter, ticker=False, eta=None, start=None):
         self.stream = sys.stderr if stream is None else stream
         isatty = getattr(self.stream, "isatty", lambda: False)
         try:
@@ -65,9 +74,9 @@ class Progress:
         self.start_done = int(done)
         self.label = label
         self.interval = interval
-        self.t0 = clock()
+        self.t0 = clock() if start is None else float(start)
         self._last = 0.0
-        self._last_log = self.t0
+        self._last_log = clock()
         self._width = 0
         self._lock = threading.Lock()
         # A function giving the seconds left from measured costs (None: not known yet); without

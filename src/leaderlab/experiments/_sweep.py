@@ -72,10 +72,23 @@ class _Estimate:
     workers, on the machine as it is). Each remaining task is predicted by the timed tasks of
     its method and k (interpolated in k, else the method's mean), and the sum is divided by the
     number of workers. Printed once; ``leaderlab: ... about`` on stderr.
+
+    After that, the time left (:meth:`left`, the progress lines' ETA) is the model's prediction
+    for the tasks left times the pace observed since (:meth:`pace`): the wall seconds the recent
+    groups took where they ran over the seconds the model predicted for them. The model keeps
+    what sets the costs apart (method and k); the pace measures the machine as it is now (users'
+    machines are never idle: other programs start and stop during a long sweep).
     """
 
-    def __init__(self, cfg, missing, n_workers, quiet, executor, scheduler):
+    #: The pace is measured on the most recent half of the groups finished since the estimate,
+    #: at least this many per worker (before that many have finished, the pace is 1) ...
+    PACE_MIN_GROUPS = 2
+    #: ... and at most this many per worker (so that a machine that slows late is seen soon).
+    PACE_MAX_GROUPS = 20
+
+    def __init__(self, cfg, missing, n_workers, quiet, executor, scheduler, *, clock=time.perf_counter):
         self.quiet = quiet
+        self.clock = clock
         self.cfg = cfg
         self.workers = max(1, int(n_workers)) if n_workers else None
         self.executor = executor
@@ -96,12 +109,14 @@ class _Estimate:
 
         self.per_method_groups = bool({e["model"] for e in cfg["models"].values()} & UNBATCHED_MODELS)
         self.networks = {}
-        self.t0 = time.perf_counter()
+        self.t0 = clock()
         self.costs = {}
         self.overlapped = {}  # times of the groups left out (used only if nothing else is timed)
         self.done_groups = 0
         self.done_tasks = 0
         self.printed = False
+        self.per_task, self.overall = {}, 0.0
+        self.paced = []  # (wall seconds, predicted seconds) of each group finished since printed
 
     def observe(self, group, result, helped_until=None):
         """Count a finished group; time it unless it ran beside this process's own help while
@@ -109,6 +124,13 @@ class _Estimate:
         if self.printed:
             for t in group:  # kept up to date for the progress lines' ETA
                 self.remaining[t[2], t[1]] -= 1
+            # The group's own wall time where it ran (a worker's clock, not this process's: no
+            # time in a queue), against what the model predicted for its tasks.
+            spent = result.get("seconds")
+            if spent is None:
+                spent = sum(result.get("task_seconds") or ())
+            self.paced.append((float(spent), sum(self.per_task.get((t[2], t[1]), self.overall)
+                                                 for t in group)))
             return
         overlapped = ((self.executor != "serial" and result.get("pid") == os.getpid())
                       or (helped_until is not None and result.get("started", np.inf) < helped_until))
@@ -135,7 +157,8 @@ class _Estimate:
             self.costs = self.overlapped
         overall = float(np.mean([v for m in self.costs.values() for vs in m.values() for v in vs]))
         total = 0.0
-        for m in {m for m, _ in self.remaining}:
+        per_task = {}
+        for m in sorted({m for m, _ in self.remaining}):
             ks = np.array([k for (mm, k), c in self.remaining.items() if mm == m and c > 0], dtype=float)
             counts = np.array([c for (mm, k), c in self.remaining.items() if mm == m and c > 0], dtype=float)
             if not ks.size:
@@ -146,22 +169,39 @@ class _Estimate:
                 per = np.interp(ks, np.array(kk, dtype=float), np.array([np.mean(by_k[k]) for k in kk]))
             else:
                 per = np.full(ks.size, overall)
+            per_task.update(zip(((m, int(k)) for k in ks), per.tolist()))
             total += float(per @ counts)
+        if not self.printed:
+            # What the printed estimate predicts for each (method, k): the pace's yardstick.
+            self.per_task, self.overall = per_task, overall
         return total
 
+    def pace(self):
+        """Wall seconds per predicted second of the groups finished since the estimate was
+        printed: the most recent half of them, at least :data:`PACE_MIN_GROUPS` and at most
+        :data:`PACE_MAX_GROUPS` per worker (1.0 before the fewest have finished)."""
+        w = self.workers or 1
+        n = len(self.paced)
+        if n < self.PACE_MIN_GROUPS * w:
+            return 1.0
+        size = min(n, max(self.PACE_MIN_GROUPS * w, min(n // 2, self.PACE_MAX_GROUPS * w)))
+        spent = sum(s for s, _ in self.paced[n - size:])
+        predicted = sum(p for _, p in self.paced[n - size:])
+        return spent / predicted if predicted > 0 else 1.0
+
     def left(self):
-        """Seconds left by the printed estimate's model (None before it is printed, or when the
-        workers are a scheduler's)."""
+        """Seconds left: the printed estimate's model for the tasks not done yet, at the pace
+        observed since (None before it is printed, or when the workers are a scheduler's)."""
         if not self.printed or self.workers is None:
             return None
-        return self.predicted() / self.workers
+        return self.predicted() / self.workers * self.pace()
 
     def _print(self):
         from ._progress import format_duration
 
-        self.printed = True
         compute = self.predicted()
-        elapsed = time.perf_counter() - self.t0
+        self.printed = True
+        elapsed = self.clock() - self.t0
         timed = sum(len(v) for by_k in self.costs.values() for v in by_k.values())
         head = (f"{self.n_tasks} tasks to run ({len(self.cfg['models'])} models each); from "
                 f"{timed} timed tasks ({format_duration(elapsed)}): about ")
@@ -404,7 +444,7 @@ def run_sweep(config, db_path, *, executor="processes", workers=None, scheduler=
                 # The progress lines' ETA is the estimate's (measured costs of the tasks left), and
                 # none before it is printed: one estimate, not two that disagree.
                 progress = Progress(len(tasks), len(tasks) - len(missing), quiet=quiet, ticker=True,
-                                    eta=None if est is None else est.left)
+                                    eta=None if est is None else est.left, start=t_session)
                 try:
                     if missing and not stop():
                         groups = task_groups(cfg, missing) if _task_fn is None else ([t] for t in missing)
