@@ -107,3 +107,94 @@ def test_simulate_prints_progress_on_stderr_unless_quiet(tmp_path, capsys, monke
     else:
         # 2,000 steps in chunks of progress_chunk(...) steps (1 s of the run at most), a line each
         assert len(lines) >= 1 and lines[-1].startswith("leaderlab: simulating: 2 s of 2 s simulated (100.0%)")
+
+
+# -- epuck2, and the runs that record a trajectory (saturated, euler, epuck2) --------------------
+def identical(a, b):
+    """Every field of two results, arrays and info entries bit for bit (NaN equal to NaN)."""
+    from dataclasses import fields
+
+    def eq(x, y):
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            return np.array_equal(np.asarray(x), np.asarray(y), equal_nan=True)
+        if isinstance(x, dict) and isinstance(y, dict):
+            return x.keys() == y.keys() and all(eq(x[k], y[k]) for k in x)
+        if isinstance(x, float) and isinstance(y, float) and x != x and y != y:
+            return True
+        return x == y
+
+    for f in fields(a):
+        assert eq(getattr(a, f.name), getattr(b, f.name)), f.name
+
+
+@pytest.fixture
+def small_chunks(monkeypatch):
+    """Chunks of 64 steps (the least), so that short runs make many of them."""
+    from leaderlab.dynamics import _stepping
+
+    monkeypatch.setattr(_stepping, "PROGRESS_WORK", 1)
+    return 64
+
+
+@pytest.mark.parametrize("model, steps, extra", [
+    ("epuck2", 3_000, {}),
+    ("epuck2", 3_000, {"avoidance": "barrier"}),                    # the barrier's state carried
+    ("epuck2", 3_000, {"avoidance": "barrier", "shift": (0.5, 0.0)}),  # and a formation's offsets
+    ("epuck2", 3_000, {"wheel_accel": 20.0}),
+    ("epuck2", 3_000, {"record_every": 20}),     # several records per call
+    ("epuck2", 3_000, {"record_every": 150}),    # a record's steps in parts
+    ("saturated", 3_000, {"record_every": 20}),
+    ("saturated", 3_000, {"record_every": 150}),
+    ("saturated", 3_001, {"record_every": 150, "cap": "per_axis"}),  # the last record off the grid
+    ("euler", 3_000, {"record_every": 150}),
+])
+def test_epuck2_and_recorded_runs_tell_their_progress_and_change_nothing(net, small_chunks, model, steps, extra):
+    extra = dict(extra)
+    shift = extra.pop("shift", None)
+    kw = dict(model=model, max_steps=steps, seed=1, **extra)
+    if shift is not None:
+        kw.update(formation="initial", shift=shift)
+    plain = ll.simulate(net, [0], **kw)
+    calls = []
+    told = ll.simulate(net, [0], **kw, progress=lambda done, budget: calls.append((done, budget)))
+    identical(plain, told)
+    assert plain.steps == steps  # the whole budget: every chunk was stepped
+    done = [c[0] for c in calls]
+    assert {c[1] for c in calls} == {steps} and done[-1] == plain.steps
+    r = extra.get("record_every")
+    # a call at least every chunk of steps (64 here), never more often than a record's steps
+    gaps = np.diff([0] + done)
+    assert gaps.max() <= small_chunks and gaps.min() > 0
+    if r is not None and r < small_chunks:
+        assert set(gaps[:-1]) == {r * (small_chunks // r)}  # 3 records per call
+    if r is not None:
+        assert np.array_equal(told.trajectory_steps, np.r_[0:steps:r, steps] if steps % r else np.r_[0:steps + 1:r])
+
+
+def test_epuck2_progress_stops_where_the_run_converges(net):
+    calls = []
+    plain = ll.simulate(net, [0, 5, 9], model="epuck2", error=1e-3, seed=2)
+    told = ll.simulate(net, [0, 5, 9], model="epuck2", error=1e-3, seed=2,
+                       progress=lambda done, budget: calls.append(done))
+    identical(plain, told)
+    assert plain.converged and calls[-1] == plain.steps < 2_000_000
+
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_simulate_prints_epuck2_progress_on_stderr_unless_quiet(tmp_path, capsys, monkeypatch, quiet):
+    path = tmp_path / "net.npz"
+    ll.save_network(ll.random_geometric_network(30, seed=3), path)
+    monkeypatch.setattr(_progress, "RunProgress", FastClock)
+    from leaderlab.dynamics import _stepping
+
+    monkeypatch.setattr(_stepping, "PROGRESS_WORK", 1)
+    argv = ["simulate", str(path), "--leaders", "0", "--model", "epuck2", "--seed", "1",
+            "--max-steps", "1000", "--json"] + (["--quiet"] if quiet else [])
+    assert main(argv) == 0
+    out = capsys.readouterr()
+    lines = [l for l in out.err.splitlines() if l.startswith("leaderlab: simulating: ")]
+    if quiet:
+        assert lines == []
+    else:
+        # 1,000 steps in chunks of 64: a line at each (the fake clock moves 30 s a call)
+        assert len(lines) == 16 and lines[-1].startswith("leaderlab: simulating: 1 s of 1 s simulated (100.0%)")

@@ -48,7 +48,7 @@ from ._avoidance import AVOIDANCE_DEFAULTS as _AV
 from ._avoidance import AVOIDANCE_OPTIONS, BODY_RADIUS, avoidance_info, barrier_of, check_avoidance
 from ._kernels._unicycle import unicycle_loop, unicycle_record
 from ._kernels._offsets import offset_bias
-from ._stepping import outcome, run_recorded
+from ._stepping import outcome, run_chunks, run_recorded
 
 __all__ = ["run", "initial_headings", "robot_options", "check_options", "check_headings", "OPTIONS",
            "ROBOT_OPTIONS", "formation_positions", "WHEEL_RADIUS", "AXLE", "WHEEL_MAX", "OFFSET", "OBSERVABLES"]
@@ -170,10 +170,21 @@ def run(problem, *, seed=None, validate_only=False, wheel_radius=WHEEL_RADIUS, a
     more = () if bar is None and bias is None else (bar, bias)
     r = problem.record_every
     if r is None:
-        total, met, max_v, max_w, state = unicycle_loop(
-            problem.indptr, problem.indices, problem.data, p, buf, theta, wheels,
-            problem.followers, problem.target, problem.dt, problem.error, problem.use_norm,
-            problem.max_steps, offset, wheel_radius, axle, wheel_max, wheel_accel, *more)
+        top_w = [0.0]
+
+        def call(state, n_steps):
+            # The loop resumes exactly where it returned (headings and wheels are updated in place,
+            # the barrier keeps its state): chunks (with progress) step what one call would.
+            other = buf if state is not buf else p
+            steps, met_, v_, w_, out = unicycle_loop(
+                problem.indptr, problem.indices, problem.data, state, other, theta, wheels,
+                problem.followers, problem.target, problem.dt, problem.error, problem.use_norm,
+                n_steps, offset, wheel_radius, axle, wheel_max, wheel_accel, *more)
+            top_w[0] = max(top_w[0], w_)
+            return steps, met_, v_, out
+
+        total, met, max_v, state, _, _ = run_chunks(problem, call, p)
+        max_w = top_w[0]
     else:
         # The recording kernel runs the chunks of record_every steps itself.
         cur = [p, buf]

@@ -90,8 +90,9 @@ def simulate(net, leaders, *, model="euler", error=ERROR, dt=DT, max_steps=PAPER
     progress : callable, optional
         Called as ``progress(steps_done, max_steps)`` from inside a long run, between chunks
         of steps (a fraction of a second each), by the models that step long loops
-        (``saturated`` and ``physical`` without ``record_every``, ``physical`` with it); the
-        result is the same with or without it. For progress lines of one run (the command
+        (``euler`` and ``saturated`` with static leaders, fixed links and no ``accel_max``;
+        ``epuck2``; ``physical``; with ``record_every`` or without); the result is the same
+        with or without it. For progress lines of one run (the command
         line's ``simulate``); an exception it raises stops the run.
     **model_options
         ``saturated``: ``v_max`` (m/s, default 0.154), ``cap`` ("norm" or "per_axis").

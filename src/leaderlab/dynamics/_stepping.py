@@ -79,6 +79,11 @@ def run_recorded(problem, first, block_call):
     trip per chunk (and still nothing is preallocated for ``max_steps``). The records are those
     of one call per chunk: the initial state, after every chunk, and the last step.
 
+    With ``problem.progress``, a call covers at most :func:`progress_chunk` steps (fewer
+    records per block; a ``record_every`` longer than that is stepped in parts, the records of
+    the parts before its end dropped), and ``progress(steps_done, max_steps)`` is called after
+    each: the kernels resume exactly where they returned, so the records are the same.
+
     ``first`` are the arrays recorded at step 0 (copied); ``block_call(budget, bufs, steps)``
     fills ``bufs[j][:m]`` and ``steps[:m]`` (from 0 at its start) and returns ``(steps_done,
     met, m, stats)``. Returns ``(steps, met, [stacked records per array], record_steps,
@@ -87,21 +92,40 @@ def run_recorded(problem, first, block_call):
     r = problem.record_every
     per = sum(a.nbytes for a in first)
     m = int(max(1, min(problem.max_steps // r + 1, RECORD_BLOCK_BYTES // max(per, 1))))
+    chunk = None
+    if problem.progress is not None:
+        chunk = progress_chunk(problem)
+        m = max(1, min(m, chunk // r))
     bufs = [np.empty((m,) + a.shape, dtype=a.dtype) for a in first]
     steps_buf = np.empty(m, dtype=np.int64)
     parts = [[a.copy()[None]] for a in first]
     step_parts = [np.zeros(1, dtype=np.int64)]
     stats = []
     total = 0
+    since = 0  # steps since the last record (when a record's steps are stepped in parts)
     met = False
     while True:
-        steps, met, nrec, st = block_call(problem.max_steps - total, bufs, steps_buf)
+        left = problem.max_steps - total
+        if chunk is not None and r > chunk:
+            steps, met, nrec, st = block_call(min(chunk, r - since, left), bufs, steps_buf)
+            since += steps
+            # A part's record is kept only where one call per record_every steps records.
+            if nrec and not (met or since >= r or total + steps >= problem.max_steps):
+                nrec = 0
+            if nrec:
+                since = 0
+            done = met or total + steps >= problem.max_steps or steps == 0
+        else:
+            steps, met, nrec, st = block_call(left, bufs, steps_buf)
+            done = met or total + steps >= problem.max_steps or nrec < m
         stats.append(st)
         for part, b in zip(parts, bufs):
             part.append(b[:nrec].copy())
         step_parts.append(steps_buf[:nrec] + total)
         total += steps
-        if met or total >= problem.max_steps or nrec < m:
+        if problem.progress is not None:
+            problem.progress(total, problem.max_steps)
+        if done:
             break
     return (total, met, [np.concatenate(part) for part in parts], np.concatenate(step_parts),
             stats)
