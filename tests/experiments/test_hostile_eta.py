@@ -28,10 +28,10 @@ CONFIG = {
 BASE = {"random": 0.2, "max_degree": 0.3, "greedy": 1.0}
 
 
-def cost(task, spread):
+def cost(task, spread, base=BASE):
     rep, k, method = task
     network = 1.0 + spread * np.sin(1.7 * rep)  # networks differ by up to +-spread
-    return BASE[method] * (1 + 0.5 * k) * network
+    return base[method] * (1 + 0.5 * k) * network
 
 
 def schedule(cfg, spread, slow_from=np.inf, factor=1.0):
@@ -200,3 +200,52 @@ def test_a_resumed_sweep_times_its_rate_from_this_sessions_start(tmp_path, monke
     (total, done, start, made), = seen[1:]
     assert (total, done) == (12, 6)  # this session's rate counts from the 6 stored before
     assert start is not None and start <= made
+
+
+# -- the quick studies' estimates -----------------------------------------------------------------
+def test_a_sweep_of_few_repetitions_is_shared_out_by_method(cfg):
+    from leaderlab.experiments._presets import preset
+    from leaderlab.experiments._sweep import _method_groups
+
+    motion = preset("beyond-paper-motion-quick")  # 2 repetitions of 45 tasks: 2 groups
+    assert _method_groups(motion, len(tasks_of(motion)), 2)
+    assert not _method_groups(motion, len(tasks_of(motion)), 1)      # one worker: as before
+    assert not _method_groups(motion, len(tasks_of(motion)), None)   # a scheduler's: unknown
+    quick = preset("paper-quick")  # 10 groups of a repetition: 5 per worker, as before
+    assert not _method_groups(quick, len(tasks_of(quick)), 2) and _method_groups(quick, 100, 2)
+    bodies = preset("paper-formations-quick")  # already one method's ks per group
+    assert not _method_groups(bodies, len(tasks_of(bodies)), 2)
+
+
+def _replay_in_all(cfg, per_method, base, spread=0.2):
+    """(the printed "in all", the schedule's end, the share of groups finished at the print)."""
+    most = len(cfg["ks"]) if per_method else None
+    free = [0.0] * WORKERS
+    events = []
+    tasks = tasks_of(cfg)
+    for group in task_groups(cfg, _Missing(tasks, set(), len(tasks)), most=most):
+        start = heapq.heappop(free)
+        seconds = sum(cost(t, spread, base) for t in group)
+        events.append((start + seconds, group, seconds))
+        heapq.heappush(free, start + seconds)
+    events.sort(key=lambda e: e[0])
+    now = [0.0]
+    est = _Estimate(cfg, _Missing(tasks, set(), len(tasks)), WORKERS, True, "processes", None,
+                    per_method=per_method, clock=lambda: now[0])
+    for i, (end, group, seconds) in enumerate(events):
+        now[0] = end
+        est.observe(group, {"seconds": seconds, "task_seconds": [cost(t, spread, base) for t in group]})
+        if est.printed:
+            return end + est.left(), events[-1][0], (i + 1) / len(events)
+
+
+def test_the_motion_quick_studys_estimate_comes_early_and_within_30_percent():
+    from leaderlab.experiments._presets import preset
+
+    motion = preset("beyond-paper-motion-quick")
+    # its nine methods cost about the same (18-34 s of a repetition's runs, measured)
+    base = dict.fromkeys(motion["methods"], 1.0)
+    in_all, end, share = _replay_in_all(motion, per_method=False, base=base)
+    assert share == 1.0  # as before: the estimate once everything is done
+    in_all, end, share = _replay_in_all(motion, per_method=True, base=base)
+    assert share <= 0.25 and abs(in_all / end - 1) < 0.3

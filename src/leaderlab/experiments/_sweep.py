@@ -86,7 +86,8 @@ class _Estimate:
     #: ... and at most this many per worker (so that a machine that slows late is seen soon).
     PACE_MAX_GROUPS = 20
 
-    def __init__(self, cfg, missing, n_workers, quiet, executor, scheduler, *, clock=time.perf_counter):
+    def __init__(self, cfg, missing, n_workers, quiet, executor, scheduler, *, per_method=False,
+                 clock=time.perf_counter):
         self.quiet = quiet
         self.clock = clock
         self.cfg = cfg
@@ -102,12 +103,14 @@ class _Estimate:
         self.n_tasks = len(missing)
         self.methods = {m for (m, _), c in self.remaining.items() if c > 0}
         self.networks_needed = 2 if tl.repetitions > 1 else 1
-        # Robots with bodies: a group is one method's ks and costs minutes, and the simulation,
-        # not the method, sets its cost; waiting for every method on two networks would print
-        # the estimate at the end. The first groups (two per worker) stand for the others.
+        # Groups of one method's ks (robots with bodies, or a sweep of few repetitions cut so,
+        # _method_groups): a group costs minutes, and the simulation, not the method, sets its
+        # cost; waiting for every method on two networks would print the estimate at the end.
+        # The first groups (two per worker) stand for the others.
         from ._tasks import UNBATCHED_MODELS
 
-        self.per_method_groups = bool({e["model"] for e in cfg["models"].values()} & UNBATCHED_MODELS)
+        self.per_method_groups = per_method or bool({e["model"] for e in cfg["models"].values()}
+                                                    & UNBATCHED_MODELS)
         self.networks = {}
         self.t0 = clock()
         self.costs = {}
@@ -228,6 +231,28 @@ class _EachTask:
             rows += result["rows"]
             seconds.append(result["seconds"])
         return {"rows": rows, "seconds": sum(seconds), "tasks": len(group), "task_seconds": seconds}
+
+
+#: Workers sharing a sweep whose repetitions would make fewer groups than this per worker get
+#: groups of one method's ks instead: whole repetitions would leave the progress lines at 0 and
+#: the estimate for the end (beyond-paper-motion-quick, 2 repetitions of 45 tasks on 2 workers:
+#: one group each, 4 minutes long).
+MIN_GROUPS_PER_WORKER = 4
+
+
+def _method_groups(cfg, n_missing, parallel):
+    """Whether the missing tasks are handed out one method's ks at a time (the rows do not
+    depend on the grouping); never for one worker, or a scheduler's unknown number."""
+    from ._tasks import group_size
+
+    if not parallel or parallel < 2:
+        return False
+    per_rep = len(cfg["ks"]) * len(cfg["methods"])
+    size = group_size(cfg)
+    if size <= len(cfg["ks"]):
+        return False  # already so
+    groups = -(-n_missing // per_rep) * -(-per_rep // size)
+    return groups < MIN_GROUPS_PER_WORKER * parallel
 
 
 def _parallelism(ex, executor, scheduler, workers):
@@ -438,8 +463,9 @@ def run_sweep(config, db_path, *, executor="processes", workers=None, scheduler=
             with stop, ex:
                 # The executor is entered first: a dask scheduler is contacted (with a timeout)
                 # before anything is computed here.
-                est = (_Estimate(cfg, missing, _parallelism(ex, executor, scheduler, workers), quiet,
-                                 executor, scheduler)
+                parallel = _parallelism(ex, executor, scheduler, workers)
+                by_method = _method_groups(cfg, len(missing), parallel)
+                est = (_Estimate(cfg, missing, parallel, quiet, executor, scheduler, per_method=by_method)
                        if missing and estimate and not quiet else None)
                 # The progress lines' ETA is the estimate's (measured costs of the tasks left), and
                 # none before it is printed: one estimate, not two that disagree.
@@ -447,7 +473,8 @@ def run_sweep(config, db_path, *, executor="processes", workers=None, scheduler=
                                     eta=None if est is None else est.left, start=t_session)
                 try:
                     if missing and not stop():
-                        groups = task_groups(cfg, missing) if _task_fn is None else ([t] for t in missing)
+                        groups = (task_groups(cfg, missing, most=len(cfg["ks"]) if by_method else None)
+                                  if _task_fn is None else ([t] for t in missing))
                         for group, result in ex.run(task_fn, cfg, groups, should_stop=stop):
                             accept(result)
                             progress.update(result.get("tasks", len(group)))

@@ -174,9 +174,9 @@ def group_size(config):
     return GROUP_TASKS
 
 
-def task_groups(config, tasks):
-    """The tasks cut into groups of one repetition each (and of at most :func:`group_size`),
-    within a group by method then k. Lazy: ``tasks`` in task order (by repetition, as
+def task_groups(config, tasks, *, most=None):
+    """The tasks cut into groups of one repetition each (and of at most ``most`` tasks, default
+    :func:`group_size`), within a group by method then k. Lazy: ``tasks`` in task order (by repetition, as
     :func:`tasks_of` and the sweep's missing tasks are) is read a few repetitions at a time.
 
     When a repetition makes several groups (the paper preset: one per method), the first few
@@ -184,7 +184,7 @@ def task_groups(config, tasks):
     that the first groups finished time every method on different networks (the estimate's
     sample; the rows do not depend on the order)."""
     order = {label: i for i, label in enumerate(config["methods"])}
-    most = group_size(config)
+    most = group_size(config) if most is None else int(most)
 
     def cut(rep_tasks):
         rep_tasks.sort(key=lambda t: (order.get(t[2], len(order)), t[2], t[1]))
