@@ -61,7 +61,9 @@ Initial overlaps: the network's positions are the controlled points, so two bodi
 overlapping. Before the first step they are separated (each overlapping pair pushed apart along
 the line of centres, followers first; leaders only when two leaders overlap), and the largest
 shift is reported as ``info["initial_shift"]``. A crowd (more than 64 centres within a cell two
-radii wide, as when many robots start on one point) cannot be unpacked by pushing pairs: its
+radii wide, as when many robots start on one point; or piles on a few nearby points, or a wide
+region packed past 0.8 of the densest packing, ``_loop.CROWD_WINDOWS``) cannot be unpacked by
+pushing pairs within its rounds: its
 bodies are first placed on a sunflower spiral about its first leader or its centroid, at least
 two radii apart (``_loop.spread_crowds``; their count is ``info["crowd_at_start"]``). Only an arena
 smaller than the discs' densest packing, or bodies that still overlap after all that, are

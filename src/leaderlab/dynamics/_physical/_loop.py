@@ -421,19 +421,109 @@ GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
 #: about 1.8 g^2 rounds for g bodies on one point (64: 7,404 rounds; 75 or more use up its 10,000).
 CROWD = 64
 
+#: Windows of cells (``w x w`` cells, w = 2, 4, 8, ..., at offsets 0 and w/2 on each axis) that
+#: make a crowd too, each ``(more centres than, at more than this many times the densest
+#: packing's)``: piles on a few nearby points (3 points of 42: the rounds run out) and wide
+#: regions packed past 0.8 of the densest packing (pushing them apart spreads like diffusion:
+#: 1,200 bodies at 2 per cell, rounds grow with the region's area, 10,000 rounds at about 3,000
+#: bodies), each below :data:`CROWD` per cell. Set-ups below both (80 bodies in a 0.5 m square,
+#: 1.5 times the densest packing) still separate by pushing alone.
+CROWD_WINDOWS = ((CROWD, 2.0), (2 * CROWD, 0.8))
+
+
+def _unique_rows(a):
+    """``np.unique(a, axis=0, return_inverse=True, return_counts=True)`` of int64 rows (m, 2), by
+    one int64 key per row when the rows' span allows (a 1-d sort, several times faster), in the
+    same (lexicographic) order."""
+    lo = a.min(axis=0)
+    span = a.max(axis=0) - lo  # no overflow: |a| < 2**62
+    if a.shape[0] and int(span[0]) < 2**31 and int(span[1]) < 2**31:
+        key = (a[:, 0] - lo[0]) * (int(span[1]) + 1) + (a[:, 1] - lo[1])
+        keys, first, inv, counts = np.unique(key, return_index=True, return_inverse=True, return_counts=True)
+        return a[first], inv.reshape(-1), counts
+    rows, inv, counts = np.unique(a, axis=0, return_inverse=True, return_counts=True)
+    return rows, inv.reshape(-1), counts
+
+
+def _crowd_groups(cells, counts, radius, size):
+    """The crowd of each of the occupied cells ``cells`` (m, 2), holding ``counts`` centres, as an
+    (m,) array (-1 for none). A crowd is a set of cells joined by adjacency (diagonals included)
+    or by a crowded window (:data:`CROWD_WINDOWS`), each holding more than :data:`CROWD` centres
+    or lying in such a window, and the occupied cells around them."""
+    from scipy.sparse import coo_array
+    from scipy.sparse.csgraph import connected_components
+
+    m = cells.shape[0]
+    flagged = counts > CROWD
+    src, dst = [], []
+    per_cell = size * size / (2.0 * math.sqrt(3.0) * radius * radius)  # the densest packing's
+    total = float(counts.sum())
+    least = min(factor for _, factor in CROWD_WINDOWS)
+    w = 2
+    while least * w * w * per_cell < total:
+        densest = 0.0
+        for sx in (0, w // 2):
+            for sy in (0, w // 2):
+                _, inv, _ = _unique_rows(np.floor_divide(cells + np.array([sx, sy], dtype=np.int64), w))
+                held = np.bincount(inv, weights=counts)
+                capacity = w * w * per_cell
+                if sx == sy == 0:
+                    densest = float(held.max()) / capacity
+                crowded = np.zeros(held.size, dtype=np.bool_)
+                for more, factor in CROWD_WINDOWS:
+                    crowded |= (held > more) & (held > factor * capacity)
+                idx = np.flatnonzero(crowded[inv])
+                if idx.size:
+                    first = np.full(held.size, m, dtype=np.int64)
+                    np.minimum.at(first, inv, np.arange(m, dtype=np.int64))
+                    flagged[idx] = True
+                    src.append(idx)
+                    dst.append(first[inv[idx]])
+        # A window of 2w cells (at offset 0 or w) is four aligned windows of w: none is denser.
+        if densest <= least:
+            break
+        w *= 2
+    group = np.full(m, -1, dtype=np.int64)
+    dense = np.flatnonzero(flagged)
+    if dense.size == 0:
+        return group
+    index = {tuple(cell): j for j, cell in enumerate(cells.tolist())}
+    for d in dense:
+        cx, cy = cells[d]
+        for ox in (-1, 0, 1):
+            for oy in (-1, 0, 1):
+                u = index.get((cx + ox, cy + oy))
+                if u is not None and flagged[u]:
+                    src.append(np.array([d], dtype=np.int64))
+                    dst.append(np.array([u], dtype=np.int64))
+    a, b = np.concatenate(src), np.concatenate(dst)
+    _, label = connected_components(coo_array((np.ones(a.size), (a, b)), shape=(m, m)), directed=False)
+    group[dense] = label[dense]
+    # the cells around a crowd join it (their bodies overlap its edge)
+    for d in dense:
+        cx, cy = cells[d]
+        for ox in (-1, 0, 1):
+            for oy in (-1, 0, 1):
+                j = index.get((cx + ox, cy + oy))
+                if j is not None and group[j] < 0:
+                    group[j] = group[d]
+    return group
+
 
 def spread_crowds(c, movable, radius):
     """Place crowds of bodies (in place) on a sunflower spiral, at least ``2 radius`` (to 1e-9
     m) apart, and return how many bodies were placed.
 
     A crowd is a group of grid cells of side ``2 radius`` (adjacent, diagonals included) each
-    holding more than :data:`CROWD` centres, and the cells around them: pushing pairs apart (:func:`separate`) cannot
+    holding more than :data:`CROWD` centres or lying in a crowded window of cells
+    (:data:`CROWD_WINDOWS`: piles on nearby points, wide regions packed past 0.8 of the
+    densest packing), and the cells around them: pushing pairs apart (:func:`separate`) cannot
     unpack it within its rounds, and 2,000 bodies on one point were reported impossible. Its
     bodies go on one spiral: immovable ones (leaders) first, in index order, then the others by
     their distance from the centre, so that the spiral keeps them roughly where they were. The
     centre is the first immovable body's position (it stays) or the crowd's centroid. Bodies
-    farther than one cell from a crowd do not move: set-ups without a crowd separate exactly as before. Sorting
-    finds the cells: O(n log n).
+    farther than one cell from a crowd do not move: set-ups without a crowd separate exactly as
+    before. Sorting finds the cells and the windows (of 2, 4, 8, ... cells): O(n log^2 n).
     """
     n = c.shape[0]
     if n <= CROWD:
@@ -444,40 +534,10 @@ def spread_crowds(c, movable, radius):
     ok = np.all(np.isfinite(q) & (np.abs(q) < 2.0**62), axis=1)
     if not ok.any():
         return 0
-    cells, inverse, counts = np.unique(q[ok].astype(np.int64), axis=0, return_inverse=True, return_counts=True)
-    dense = np.flatnonzero(counts > CROWD)
-    if dense.size == 0:
-        return 0
-    # groups of adjacent dense cells (union-find over the few dense ones)
-    where = {tuple(cells[d]): t for t, d in enumerate(dense)}
-    parent = list(range(dense.size))
-
-    def root(t):
-        while parent[t] != t:
-            parent[t] = parent[parent[t]]
-            t = parent[t]
-        return t
-
-    for t, d in enumerate(dense):
-        cx, cy = cells[d]
-        for ox in (-1, 0, 1):
-            for oy in (-1, 0, 1):
-                u = where.get((cx + ox, cy + oy))
-                if u is not None:
-                    parent[root(u)] = root(t)
-    group_of_cell = np.full(cells.shape[0], -1, dtype=np.int64)
-    group_of_cell[dense] = [root(t) for t in range(dense.size)]
-    # the cells around a crowd join it (their bodies overlap its edge)
-    index = {tuple(cell): j for j, cell in enumerate(cells.tolist())}
-    for t, d in enumerate(dense):
-        cx, cy = cells[d]
-        for ox in (-1, 0, 1):
-            for oy in (-1, 0, 1):
-                j = index.get((cx + ox, cy + oy))
-                if j is not None and group_of_cell[j] < 0:
-                    group_of_cell[j] = group_of_cell[d]
+    cells, inverse, counts = _unique_rows(q[ok].astype(np.int64))
+    group_of_cell = _crowd_groups(cells, counts, radius, size)
     group = np.full(n, -1, dtype=np.int64)
-    group[np.flatnonzero(ok)] = group_of_cell[inverse.reshape(-1)]
+    group[np.flatnonzero(ok)] = group_of_cell[inverse]
     step = SPIRAL_SCALE * size
     placed = 0
     for g in np.unique(group[group >= 0]):
