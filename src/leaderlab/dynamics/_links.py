@@ -64,7 +64,8 @@ from ..spectral._grounded_laplacian import dense_laplacian, leaderless_mask
 from ..spectral._limit_state import limit_state
 from ..spectral._moving import link_key, predict_final_network
 from ._kernels._common import initial_met
-from ._kernels._relink import initial_candidates, laplacian_rows, link_rows, moving_steps
+from ._kernels._relink import (BLOWN, MET, SAMPLE, TARGET, initial_candidates, laplacian_rows, link_rows,
+                               moving_steps)
 
 __all__ = ["LINK_OPTIONS", "LINK_DEFAULTS", "LINK_OBSERVABLES", "links_on", "link_params",
            "unmeasured", "with_unmeasured", "run_moving", "check_links", "formation_refused"]
@@ -171,31 +172,56 @@ class _State:
         self.net = net
         self.lost = leaderless_mask(net, leaders, f)
         self.target = np.ascontiguousarray(limit_state(net, leaders, x))
-        nf = f.size
-        if nf <= DENSE_RATE_MAX:
-            lam = np.linalg.eigvalsh(dense_laplacian(net)[np.ix_(f, f)])
-            self.rate = 0.0 if self.lost.any() else float(lam[0])
-            self.lam_max = float(lam[-1])
-        else:
-            from ..spectral._convergence_rate import convergence_rate
-
-            self.rate = float(convergence_rate(net, leaders))
-            lff = net.laplacian[f][:, f]
-            self.lam_max = float(np.max(np.abs(lff).sum(axis=1)))
-            if need_max and problem.dt * self.lam_max >= 2.0:
-                import scipy.sparse.linalg as spla
-
-                v0 = np.random.default_rng(0).standard_normal(lff.shape[0])
-                self.lam_max = float(spla.eigsh(sp.csr_array(lff), k=1, which="LA", v0=v0,
-                                                return_eigenvectors=False)[0])
+        self.rate, self.lam_max = _spectrum(problem, net, self.lost.any(), need_max=need_max)
 
 
-#: Steps between refreshes of the target and the rate while the links keep changing (the rate
-#: is sampled at the first change and then at most every this many steps).
-SAMPLE_GAP = 100
+def _spectrum(problem, net, lost, *, need_max):
+    """``lambda_min(L_FF)`` (0.0 with followers cut off) and ``lambda_max(L_FF)`` of a network
+    (above :data:`DENSE_RATE_MAX` followers the sparse rate and Gershgorin's bound on the
+    largest, tightened by ``eigsh`` when ``need_max`` and the bound reaches ``dt lambda_max >= 2``)."""
+    f, leaders = problem.followers, problem.leaders
+    if f.size <= DENSE_RATE_MAX:
+        lam = np.linalg.eigvalsh(dense_laplacian(net)[np.ix_(f, f)])
+        return (0.0 if lost else float(lam[0])), float(lam[-1])
+    from ..spectral._convergence_rate import convergence_rate
+
+    rate = float(convergence_rate(net, leaders))
+    lff = net.laplacian[f][:, f]
+    lam_max = float(np.max(np.abs(lff).sum(axis=1)))
+    if need_max and problem.dt * lam_max >= 2.0:
+        import scipy.sparse.linalg as spla
+
+        v0 = np.random.default_rng(0).standard_normal(lff.shape[0])
+        lam_max = float(spla.eigsh(sp.csr_array(lff), k=1, which="LA", v0=v0, return_eigenvectors=False)[0])
+    return rate, lam_max
+
+
+#: The rate's time grid while the links change: ``lambda_min(L_FF(t))`` is sampled at the first
+#: step at or after each ``t_m = RATE_T0 * 10**(m / RATE_PER_DECADE)`` (m = 0, 1, ...) at which
+#: the links differ from the last sample, on the links the previous step used; and on the first
+#: network of the changes and on the final one. Log-spaced, because the changes crowd into the
+#: first tens of milliseconds (euler) or spread over tens of seconds (saturated): 20 samples a
+#: decade cost a few dozen eigenvalue solves a run, however many changes it has.
+RATE_T0 = 1e-3
+RATE_PER_DECADE = 20
 #: The candidates' margin beyond ``radius + hysteresis``, as a fraction of it: the cell list is
 #: searched again only when an agent has moved half of it.
 SKIN = 0.1
+#: The near list's band, as a fraction of ``radius + hysteresis``: between two full distance
+#: tests only the candidates within it of a threshold are tested (until an agent has moved half
+#: of it).
+BAND = 0.01
+
+
+def rate_grid_step(g, dt):
+    """The first step after ``g`` on the rate's time grid (:data:`RATE_T0`, :data:`RATE_PER_DECADE`):
+    the smallest ``s > g`` with ``s >= t_m / dt`` for some ``m`` and ``t_m > g dt``."""
+    m = 0 if g * dt < RATE_T0 else max(0, math.floor(RATE_PER_DECADE * math.log10(g * dt / RATE_T0)))
+    while True:
+        s = math.ceil(RATE_T0 * 10.0 ** (m / RATE_PER_DECADE) / dt)
+        if s > g:
+            return s
+        m += 1
 
 
 def run_moving(problem, *, static, mode, v_max, check_stability, link_radius, hysteresis, relink_every,
@@ -211,6 +237,7 @@ def run_moving(problem, *, static, mode, v_max, check_stability, link_radius, hy
     leaders, followers = problem.leaders, problem.followers
     reach = radius + hysteresis
     skin = SKIN * reach
+    band = BAND * reach
     key = np.uint64(link_key(net, link_seed))
     base = _csr(net.weights)
     leader_mask = np.zeros(n, dtype=np.bool_)
@@ -227,82 +254,75 @@ def run_moving(problem, *, static, mode, v_max, check_stability, link_radius, hy
     links = (w_ip, w_ix, w_d, l_ip, l_ix, l_d)
     state = _State(problem, cur_net, x, need_max=check_stability)
     rate0 = state.rate
+    target = state.target
+    lost_now = int(state.lost.sum())
     times, rates = [0.0], [state.rate]
-    cutoff_step, cutoff_count = (0, int(state.lost.sum())) if state.lost.any() else (-1, 0)
+    cutoff_step, cutoff_count = (0, lost_now) if lost_now else (-1, 0)
     changes = 0
     last_change = 0
     buf = x.copy()
+    xc = x.copy()
     top = np.zeros(1)
     total = 0
     met = False
-    skip = False
-    check = True
-    gap = SAMPLE_GAP
-    # A transient network on which the step is unstable does no harm if it passes; a run that
-    # diverges is stopped by the loop (``blown``).
     unstable = False
+    fresh = True
+    dirty = False
+    # 0: the first network of the changes is sampled at once.
+    sample_at = 0
     every = problem.record_every
     records, rec_steps, rec_links = [x.copy()], [0], [_pairs(w_ip, w_ix)]
-
-    def snapshot():
-        return (x.copy(), buf.copy(), links, cand, state, total, changes, last_change, cutoff_step,
-                cutoff_count, top.copy(), len(times), len(records), skip, check)
-
-    if not unstable and initial_met(x, followers, state.target, problem.error, problem.use_norm):
-        met = _consistent(problem, x, state, radius, reach, links, base, key)
+    check = True
+    if initial_met(x, followers, target, problem.error, problem.use_norm):
+        met = _consistent(problem, x, target, radius, reach, links, base, key)
         check = met
-    saved = snapshot()
-    while not met and not unstable and total < problem.max_steps:
+    while not met and total < problem.max_steps:
         budget = problem.max_steps - total
         if every is not None:
             budget = min(budget, every - total % every)
-        out = moving_steps(x, buf, followers, leader_mask, state.target, dt, problem.error,
+        out = moving_steps(x, buf, xc, followers, leader_mask, target, fresh, dt, problem.error,
                            problem.use_norm, budget, total, relink_every, mode, v_max, top, radius,
-                           reach, skin, links, cand, base, key, _HIGH, skip, check, total + gap)
-        steps, met, blown, nch, last, cut_step, cut_count, x, buf, links, cand = out
+                           reach, skin, band, links, cand, base, key, _HIGH, check, dirty, sample_at)
+        steps, why, nch, last, cut_step, cut_count, lost, x, buf, links, cand, fresh, check, dirty = out
         total += steps
-        if blown:
-            unstable = True
-        skip = False
         if cut_step >= 0 and cutoff_step < 0:
             cutoff_step, cutoff_count = cut_step, cut_count
-        if every is not None and steps and (total % every == 0 or met):
-            records.append(x.copy())
-            rec_steps.append(total)
-            rec_links.append(_pairs(links[0], links[1]))
         if nch:
             changes += nch
             last_change = last
-            w_ip, w_ix, w_d = links[:3]
-            cur_net = Network(sp.csr_array((w_d, w_ix, w_ip), shape=(n, n)))
-            state = _State(problem, cur_net, x, need_max=check_stability)
+            lost_now = lost
+        if every is not None and steps and (total % every == 0 or why == MET):
+            records.append(x.copy())
+            rec_steps.append(total)
+            rec_links.append(_pairs(links[0], links[1]))
+        if why == BLOWN:
+            unstable = True
+            break
+        if why == SAMPLE:
             times.append(total * dt)
-            rates.append(state.rate)
-            if unstable:
-                break
-            skip = last == total
-            check = True
-            if initial_met(x, followers, state.target, problem.error, problem.use_norm):
-                if gap:
-                    # The criterion may have held since the last change, unchecked: step that
-                    # stretch again, refreshing at every change.
-                    (x, buf, links, cand, state, total, changes, last_change, cutoff_step,
-                     cutoff_count, top, nt, nr, skip, check) = saved
-                    x, buf, top = x.copy(), buf.copy(), top.copy()
-                    del times[nt:], rates[nt:], records[nr:], rec_steps[nr:], rec_links[nr:]
-                    gap = 0
-                    continue
-                met = _consistent(problem, x, state, radius, reach, links, base, key)
+            rates.append(_spectrum(problem, _network(links, n), lost_now > 0, need_max=False)[0])
+            dirty = False
+            sample_at = rate_grid_step(total, dt)
+        elif why == TARGET:
+            # The positions at the last change hold the means that components without a leader keep.
+            target = np.ascontiguousarray(limit_state(_network(links, n), leaders, xc))
+            fresh = True
+            if initial_met(x, followers, target, problem.error, problem.use_norm):
+                met = _consistent(problem, x, target, radius, reach, links, base, key)
                 check = met
-            saved = snapshot()
-            continue
-        if met and not _consistent(problem, x, state, radius, reach, links, base, key):
+        elif why == MET:
+            met = _consistent(problem, x, target, radius, reach, links, base, key)
             # Within error of a limit whose links differ: step on until the links change.
-            met, check = False, False
+            check = met
     if every is not None and rec_steps[-1] != total:
         records.append(x.copy())
         rec_steps.append(total)
         rec_links.append(_pairs(links[0], links[1]))
+    if changes:
+        cur_net = _network(links, n)
+        state = _State(problem, cur_net, xc, need_max=check_stability)
+        times.append(total * dt)
+        rates.append(state.rate)
     pred = predict_final_network(net, leaders, radius=radius, hysteresis=hysteresis,
                                  link_seed=link_seed, initial=problem.x0)
     pu, pv, _ = pred.network.edges()
@@ -362,10 +382,16 @@ def _pairs(indptr, indices):
     return np.column_stack([rows[keep], indices[keep]])
 
 
-def _consistent(problem, x, state, radius, reach, links, base, key):
-    """Whether relinking at the current network's limit leaves the links unchanged."""
+def _network(links, n):
+    """The Network of the loop's links."""
+    w_ip, w_ix, w_d = links[:3]
+    return Network(sp.csr_array((w_d, w_ix, w_ip), shape=(n, n)))
+
+
+def _consistent(problem, x, target, radius, reach, links, base, key):
+    """Whether relinking at the current network's limit (``target``) leaves the links unchanged."""
     lim = x.copy()
-    lim[problem.followers] = state.target
+    lim[problem.followers] = target
     w_ip, w_ix = links[0], links[1]
     ni, nj, _ = link_rows(lim, radius, reach, w_ip, w_ix, *base, key, _HIGH)
     return bool(np.array_equal(ni, w_ip) and np.array_equal(nj, w_ix))

@@ -17,7 +17,8 @@ from ._common import criterion_met2
 from ._linear import _cap2
 
 __all__ = ["link_rows", "laplacian_rows", "moving_steps", "pair_weight", "pair_candidates",
-           "lost_followers", "initial_candidates"]
+           "lost_followers", "initial_candidates", "gershgorin_max", "MARGIN", "BUDGET", "MET", "BLOWN",
+           "TARGET", "SAMPLE"]
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -311,6 +312,22 @@ def laplacian_rows(indptr, indices, weights):
 
 
 @njit(nogil=True)
+def _near_pairs(x, ci, cj, radius, reach, band):
+    """The candidates whose distance at ``x`` is within ``band`` of ``radius`` or of ``reach``:
+    the only ones whose link can change before an agent has moved ``band / 2`` from ``x``."""
+    out = np.empty(ci.size, np.int64)
+    m = 0
+    for q in range(ci.size):
+        dx = x[ci[q], 0] - x[cj[q], 0]
+        dy = x[ci[q], 1] - x[cj[q], 1]
+        d = np.sqrt(dx * dx + dy * dy)
+        if abs(d - radius) < band or abs(d - reach) < band:
+            out[m] = q
+            m += 1
+    return out[:m].copy()
+
+
+@njit(nogil=True)
 def initial_candidates(x, radius, reach, skin, b_indptr, b_indices, b_data, key, high):
     """The loop's ``cand`` at the initial positions (links within ``radius``) and the links'
     weight arrays."""
@@ -321,59 +338,140 @@ def initial_candidates(x, radius, reach, skin, b_indptr, b_indices, b_data, key,
     flags = np.empty(ci.size, np.bool_)
     _link_flags(x, ci, cj, radius, radius, was, flags)
     w_ip, w_ix, w_d = _symmetric_csr(n, ci, cj, cw, flags)
-    return (ci, cj, cw, flags, x.copy()), (w_ip, w_ix, w_d)
+    # No near list yet (``xn`` NaN): the first relink tests every candidate.
+    xn = np.full_like(x, np.nan)
+    return (ci, cj, cw, flags, x.copy(), np.zeros(0, np.int64), xn), (w_ip, w_ix, w_d)
 
 
 @njit(nogil=True)
-def moving_steps(x, buf, followers, leader_mask, target, dt, error, use_norm, n_steps, start_step,
-                 relink_every, cap_mode, vmax, top, radius, reach, skin, links, cand, base, key, high,
-                 skip_first, check, sample_at):
+def gershgorin_max(w_ip, w_d, followers):
+    """``2 max_i d_i`` over the followers (weighted degrees): Gershgorin's bound on
+    ``lambda_max(L_FF)``."""
+    g = 0.0
+    for r in range(followers.size):
+        i = followers[r]
+        d = 0.0
+        for p in range(w_ip[i], w_ip[i + 1]):
+            d += w_d[p]
+        g = max(g, 2.0 * d)
+    return g
+
+
+#: The factor by which the criterion must fail on the residual's bound before the loop steps on
+#: without the current network's limit (see :func:`moving_steps`): a margin far beyond the
+#: rounding of the residual and of the limit's solve.
+MARGIN = 100.0
+
+# Why the loop stopped (``moving_steps``' ``reason``).
+BUDGET = 0
+MET = 1
+BLOWN = 2
+TARGET = 3
+SAMPLE = 4
+
+
+@njit(nogil=True)
+def _cannot_hold(rs0, rs1, gmax, error, use_norm):
+    """Whether the criterion surely fails against the limit of the links whose residual ``r = L x``
+    (followers' rows) has the squared norms ``rs0``, ``rs1`` per axis: ``|x_F - x_F*| >= |r| /
+    lambda_max(L_FF) >= |r| / gmax`` on each axis, tested with :data:`MARGIN`."""
+    if not gmax > 0.0:
+        return False
+    s = 1.0 / (gmax * MARGIN) ** 2
+    return not criterion_met2(rs0 * s, rs1 * s, error, use_norm)
+
+
+@njit(nogil=True)
+def _residual2(l_ip, l_ix, l_d, followers, x):
+    """The squared norms per axis of the followers' rows of ``L x``, summed as the step sums them."""
+    rs0 = 0.0
+    rs1 = 0.0
+    for r in range(followers.size):
+        i = followers[r]
+        a0 = 0.0
+        a1 = 0.0
+        for p in range(l_ip[i], l_ip[i + 1]):
+            j = l_ix[p]
+            a0 += l_d[p] * x[j, 0]
+            a1 += l_d[p] * x[j, 1]
+        rs0 += a0 * a0
+        rs1 += a1 * a1
+    return rs0, rs1
+
+
+@njit(nogil=True)
+def moving_steps(x, buf, xc, followers, leader_mask, target, fresh, dt, error, use_norm, n_steps,
+                 start_step, relink_every, cap_mode, vmax, top, radius, reach, skin, band, links, cand,
+                 base, key, high, check, dirty, sample_at):
     """At most ``n_steps`` linear steps (``x <- x + dt cap(-(L x))`` for the followers) from the
     state ``x`` (``buf`` holds the leaders' rows too), relinking before every step whose global
-    number ``g`` (``start_step`` + steps done) is a positive multiple of ``relink_every`` (except
-    the first when ``skip_first``).
+    number ``g`` (``start_step`` + steps done) is a positive multiple of ``relink_every``.
+    Relinking twice at the same positions changes nothing, so a call may start at a step whose
+    relink an earlier call did.
 
     ``links`` = ``(w_indptr, w_indices, w_data, l_indptr, l_indices, l_data)``: the current
-    links' weights and Laplacian; ``cand`` = ``(ci, cj, cw, flags, xb)``: the candidate pairs
-    (within ``reach + skin`` at the positions ``xb``), their weights and which are linked; the
-    candidates are found again when an agent has moved more than ``skin / 2`` since ``xb``, so
-    every pair within ``reach`` is a candidate; ``base`` = the initial network's weights (CSR).
+    links' weights and Laplacian; ``cand`` = ``(ci, cj, cw, flags, xb, near, xn)``: the candidate
+    pairs (within ``reach + skin`` at the positions ``xb``), their weights, which are linked, and
+    the near list: the candidates within ``band`` of a threshold at the positions ``xn`` (NaN:
+    none yet). The candidates are found again when an agent has moved more than ``skin / 2``
+    since ``xb``, so every pair within ``reach`` is a candidate; while no agent has moved
+    ``band / 2`` since ``xn`` only the near list's distances are tested (a pair further from both
+    thresholds cannot have crossed one: its distance changed by less than ``band``), else every
+    candidate's, and the near list is made again. ``base`` = the initial network's weights (CSR).
     A change of the links is applied at once (its Laplacian rebuilt, the followers cut off from
-    every leader counted); the criterion against ``target`` is checked after each step while
-    ``check`` and no change happened in this call. The loop stops when it holds, before a step
-    ``g >= sample_at`` after a change (for the caller to refresh ``target``), or after
-    ``n_steps``.
+    every leader counted, the positions copied to ``xc``).
 
-    Returns ``(steps, met, blown, changes, last_change, cut_step, cut_count, cur, other, links,
-    cand)``: pairs added plus removed, the step of the last change (-1: none), the first step
-    with followers cut off (-1: none) and their number, the array holding the last state;
-    ``blown``: the squared errors passed 1e200 (a diverging step)."""
+    The criterion (Definition 1 against the limit of the current links). While ``fresh``,
+    ``target`` is that limit and the criterion is checked after every step. After a change the
+    limit is not known (``fresh`` False) and the loop steps on only while the criterion surely
+    fails: the residual ``r = L x`` of the followers' rows, which every step sums anyway, bounds
+    the distance to the limit from below, ``|x_F - x_F*| >= |r| / lambda_max(L_FF)``, with
+    Gershgorin's ``lambda_max(L_FF) <= 2 max_F d_i`` (:func:`_cannot_hold`). Where the bound
+    does not exclude the criterion the loop stops (``TARGET``) before the step, or, for the old
+    links' limit at a change, before applying it, for the caller to compute the limit and test
+    the criterion exactly. So the criterion is tested on every state, as a loop that solves for
+    the limit at every change would. ``check`` False: the current links' limit is known to meet
+    the criterion at links that differ from them (not a stop); no test until the links change.
+
+    ``dirty``: the links changed since the caller last sampled the rate; with it the loop stops
+    (``SAMPLE``) before the relink of the first step ``g >= sample_at``.
+
+    Returns ``(steps, reason, changes, last_change, cut_step, cut_count, lost, cur, other, links,
+    cand, fresh, check, dirty)``: why it stopped (``BUDGET``, ``MET``, ``BLOWN``: the squared
+    errors passed 1e200, a diverging step, ``TARGET``, ``SAMPLE``), pairs added plus removed, the
+    step of the last change (-1: none), the first step with followers cut off (-1: none) and
+    their number, the followers cut off at the last change (-1: no change), the array holding
+    the last state."""
     w_ip, w_ix, w_d, l_ip, l_ix, l_d = links
-    ci, cj, cw, flags, xb = cand
-    # The flags are swapped with a scratch array that the next change overwrites: a copy, so
-    # that the caller's ``cand`` (its snapshot to step a stretch again) stays as it was.
-    flags = flags.copy()
+    ci, cj, cw, flags, xb, near, xn = cand
     b_ip, b_ix, b_d = base
     n = x.shape[0]
     nf = followers.size
     vmax2 = vmax * vmax
     max_speed2 = top[0]
     half2 = 0.25 * skin * skin
+    # Half the band, less a margin for the rounding of the displacements' lengths.
+    reuse = 0.5 * band * (1.0 - 1e-6)
+    reuse2 = reuse * reuse
+    near_ok = not np.isnan(xn[0, 0]) if n > 0 else False
+    nflag = np.count_nonzero(flags)
+    gmax = gershgorin_max(w_ip, w_d, followers)
     cur = x
     nxt = buf
     steps = 0
-    met = False
+    reason = BUDGET
     changes = 0
     last_change = -1
     cut_step = -1
     cut_count = 0
-    blown = False
+    lost = -1
     new_flags = np.empty(ci.size, np.bool_)
     while steps < n_steps:
         g = start_step + steps
-        if changes > 0 and g >= sample_at:
+        if dirty and g >= sample_at:
+            reason = SAMPLE
             break
-        if g > 0 and g % relink_every == 0 and not (skip_first and steps == 0):
+        if g > 0 and g % relink_every == 0:
             moved = False
             for i in range(n):
                 dx = cur[i, 0] - xb[i, 0]
@@ -385,30 +483,73 @@ def moving_steps(x, buf, followers, leader_mask, target, dt, error, use_norm, n_
                 ci, cj = pair_candidates(cur, reach + skin)
                 cw = _candidate_weights(n, ci, cj, b_ip, b_ix, b_d, key, high)
                 flags = _was_linked(ci, cj, w_ip, w_ix)
+                nflag = np.count_nonzero(flags)
                 xb = cur.copy()
                 new_flags = np.empty(ci.size, np.bool_)
-                # Links that are no candidates any more (moved apart beyond reach + skin since
-                # the last relink) are removed too.
-                dropped = w_ip[n] // 2 - np.count_nonzero(flags)
+                near_ok = False
+            # Links that are no candidates any more (moved apart beyond reach + skin since
+            # the last relink) are removed too.
+            dropped = w_ip[n] // 2 - nflag
+            if near_ok:
+                for i in range(n):
+                    dx = cur[i, 0] - xn[i, 0]
+                    dy = cur[i, 1] - xn[i, 1]
+                    if not dx * dx + dy * dy < reuse2:
+                        near_ok = False
+                        break
+            if near_ok:
+                new_flags[:] = flags
+                diff = 0
+                for t in range(near.size):
+                    q = near[t]
+                    i = ci[q]
+                    j = cj[q]
+                    dx = cur[i, 0] - cur[j, 0]
+                    dy = cur[i, 1] - cur[j, 1]
+                    d = np.sqrt(dx * dx + dy * dy)
+                    f = d <= radius or (flags[q] and d <= reach)
+                    new_flags[q] = f
+                    if f != flags[q]:
+                        diff += 1
             else:
-                dropped = 0
-            diff = _link_flags(cur, ci, cj, radius, reach, flags, new_flags) + dropped
+                diff = _link_flags(cur, ci, cj, radius, reach, flags, new_flags)
+                near = _near_pairs(cur, ci, cj, radius, reach, band)
+                xn = cur.copy()
+                near_ok = True
+            diff += dropped
             if diff:
+                if check and not fresh:
+                    rs0, rs1 = _residual2(l_ip, l_ix, l_d, followers, cur)
+                    if not _cannot_hold(rs0, rs1, gmax, error, use_norm):
+                        # The old links' limit is needed: stop before the change. The near
+                        # list's flags were not applied: the next call tests every candidate.
+                        reason = TARGET
+                        xn = xn.copy()
+                        xn[0, 0] = np.nan
+                        break
                 tmpf = flags
                 flags = new_flags
                 new_flags = tmpf
                 w_ip, w_ix, w_d = _symmetric_csr(n, ci, cj, cw, flags)
                 l_ip, l_ix, l_d = laplacian_rows(w_ip, w_ix, w_d)
+                nflag = w_ip[n] // 2
+                gmax = gershgorin_max(w_ip, w_d, followers)
                 changes += diff
                 last_change = g
                 lost = lost_followers(w_ip, w_ix, leader_mask)
                 if lost > 0 and cut_step < 0:
                     cut_step = g
                     cut_count = lost
-                if g >= sample_at:
-                    break
+                xc[:] = cur
+                fresh = False
+                check = True
+                dirty = True
+        bound = check and not fresh
+        step_max2 = max_speed2
         sq0 = 0.0
         sq1 = 0.0
+        rs0 = 0.0
+        rs1 = 0.0
         for r in range(nf):
             i = followers[r]
             a0 = 0.0
@@ -418,9 +559,11 @@ def moving_steps(x, buf, followers, leader_mask, target, dt, error, use_norm, n_
                 c = l_d[p]
                 a0 += c * cur[j, 0]
                 a1 += c * cur[j, 1]
+            rs0 += a0 * a0
+            rs1 += a1 * a1
             u0, u1, s2 = _cap2(a0, a1, cap_mode, vmax, vmax2)
-            if s2 > max_speed2:
-                max_speed2 = s2
+            if s2 > step_max2:
+                step_max2 = s2
             y0 = cur[i, 0] + dt * u0
             y1 = cur[i, 1] + dt * u1
             nxt[i, 0] = y0
@@ -429,6 +572,12 @@ def moving_steps(x, buf, followers, leader_mask, target, dt, error, use_norm, n_
             e1 = y1 - target[r, 1]
             sq0 += e0 * e0
             sq1 += e1 * e1
+        if bound and not _cannot_hold(rs0, rs1, gmax, error, use_norm):
+            # The state before this step may meet the criterion of the current links: stop
+            # before taking it (nothing of it is kept), for the caller to compute their limit.
+            reason = TARGET
+            break
+        max_speed2 = step_max2
         tmp = cur
         cur = nxt
         nxt = tmp
@@ -436,11 +585,11 @@ def moving_steps(x, buf, followers, leader_mask, target, dt, error, use_norm, n_
         if not sq0 + sq1 < 1e200:
             # Diverging (an unstable step on the current links): stopped before the states
             # overflow, reported as not met with ``blown``.
-            blown = True
+            reason = BLOWN
             break
-        if check and changes == 0 and criterion_met2(sq0, sq1, error, use_norm):
-            met = True
+        if check and fresh and criterion_met2(sq0, sq1, error, use_norm):
+            reason = MET
             break
     top[0] = max_speed2
-    return (steps, met, blown, changes, last_change, cut_step, cut_count, cur, nxt,
-            (w_ip, w_ix, w_d, l_ip, l_ix, l_d), (ci, cj, cw, flags, xb))
+    return (steps, reason, changes, last_change, cut_step, cut_count, lost, cur, nxt,
+            (w_ip, w_ix, w_d, l_ip, l_ix, l_d), (ci, cj, cw, flags, xb, near, xn), fresh, check, dirty)
