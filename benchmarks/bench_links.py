@@ -28,7 +28,7 @@ from _harness import table  # noqa: E402
 
 import leaderlab as ll  # noqa: E402
 from leaderlab.dynamics._kernels._relink import initial_candidates, moving_steps, pair_candidates  # noqa: E402
-from leaderlab.dynamics._links import SKIN  # noqa: E402
+from leaderlab.dynamics._links import BAND, SKIN  # noqa: E402
 from leaderlab.spectral._moving import link_key  # noqa: E402
 
 RADIUS = 3.0
@@ -60,11 +60,14 @@ def _loop(net, leaders, relink_every):
     # the paper's dt = 1 ms is not, and an oscillating swarm would time relinks of its own making.
     dt = min(1e-3, 0.9 / float(net.degrees.max()))
     st = {"x": x.copy(), "buf": x.copy(), "links": links, "cand": cand, "total": 0, "changes": 0}
+    xc = x.copy()
 
     def run(steps):
-        out = moving_steps(st["x"], st["buf"], followers, mask, target, dt, 5e-10, False, steps,
+        # check False: the criterion is not tested (the run never meets it here), so the loop
+        # never stops for a limit; dirty False: no rate samples.
+        out = moving_steps(st["x"], st["buf"], xc, followers, mask, target, False, dt, 5e-10, False, steps,
                            st["total"] + 1, relink_every, 0, np.inf, np.zeros(1), RADIUS, reach,
-                           SKIN * reach, st["links"], st["cand"], base, key, 50.0, False, False, 2**62)
+                           SKIN * reach, BAND * reach, st["links"], st["cand"], base, key, 50.0, False, False, 2**62)
         st["x"], st["buf"], st["links"], st["cand"] = out[7], out[8], out[9], out[10]
         st["total"] += out[0]
         st["changes"] += out[3]

@@ -338,9 +338,10 @@ def initial_candidates(x, radius, reach, skin, b_indptr, b_indices, b_data, key,
     flags = np.empty(ci.size, np.bool_)
     _link_flags(x, ci, cj, radius, radius, was, flags)
     w_ip, w_ix, w_d = _symmetric_csr(n, ci, cj, cw, flags)
-    # No near list yet (``xn`` NaN): the first relink tests every candidate.
-    xn = np.full_like(x, np.nan)
-    return (ci, cj, cw, flags, x.copy(), np.zeros(0, np.int64), xn), (w_ip, w_ix, w_d)
+    # How far any agent may have moved since the candidates and since the near list were made
+    # (inf: no near list yet, the first relink tests every candidate).
+    moved = np.array([0.0, np.inf])
+    return (ci, cj, cw, flags, np.zeros(0, np.int64), moved), (w_ip, w_ix, w_d)
 
 
 @njit(nogil=True)
@@ -410,14 +411,17 @@ def moving_steps(x, buf, xc, followers, leader_mask, target, fresh, dt, error, u
     relink an earlier call did.
 
     ``links`` = ``(w_indptr, w_indices, w_data, l_indptr, l_indices, l_data)``: the current
-    links' weights and Laplacian; ``cand`` = ``(ci, cj, cw, flags, xb, near, xn)``: the candidate
-    pairs (within ``reach + skin`` at the positions ``xb``), their weights, which are linked, and
-    the near list: the candidates within ``band`` of a threshold at the positions ``xn`` (NaN:
-    none yet). The candidates are found again when an agent has moved more than ``skin / 2``
-    since ``xb``, so every pair within ``reach`` is a candidate; while no agent has moved
-    ``band / 2`` since ``xn`` only the near list's distances are tested (a pair further from both
-    thresholds cannot have crossed one: its distance changed by less than ``band``), else every
-    candidate's, and the near list is made again. ``base`` = the initial network's weights (CSR).
+    links' weights and Laplacian; ``cand`` = ``(ci, cj, cw, flags, near, moved)``: the
+    candidate pairs (within ``reach + skin`` where they were found), their weights, which are
+    linked, the near list (the candidates within ``band`` of a threshold where it was made) and
+    ``moved`` (updated in place), how far any agent may have moved since the candidates and
+    since the near list were made (the sum of ``dt`` times each step's largest speed, leaders
+    standing still; inf: no near list). The candidates are found again when ``moved[0] > skin /
+    2``, so every pair within ``reach`` is a candidate; while ``moved[1] < band / 2`` only the
+    near list's distances are tested (a pair further from both thresholds cannot have crossed
+    one: its distance changed by less than ``band``), else every candidate's, and the near
+    list is made again: every link is decided by the distance test of every relink, as if
+    every pair were tested. ``base`` = the initial network's weights (CSR).
     A change of the links is applied at once (its Laplacian rebuilt, the followers cut off from
     every leader counted, the positions copied to ``xc``).
 
@@ -443,17 +447,15 @@ def moving_steps(x, buf, xc, followers, leader_mask, target, fresh, dt, error, u
     their number, the followers cut off at the last change (-1: no change), the array holding
     the last state."""
     w_ip, w_ix, w_d, l_ip, l_ix, l_d = links
-    ci, cj, cw, flags, xb, near, xn = cand
+    ci, cj, cw, flags, near, moved = cand
     b_ip, b_ix, b_d = base
     n = x.shape[0]
     nf = followers.size
     vmax2 = vmax * vmax
     max_speed2 = top[0]
-    half2 = 0.25 * skin * skin
-    # Half the band, less a margin for the rounding of the displacements' lengths.
+    half = 0.5 * skin
+    # Half the band, less a margin for the rounding of the displacements.
     reuse = 0.5 * band * (1.0 - 1e-6)
-    reuse2 = reuse * reuse
-    near_ok = not np.isnan(xn[0, 0]) if n > 0 else False
     nflag = np.count_nonzero(flags)
     gmax = gershgorin_max(w_ip, w_d, followers)
     cur = x
@@ -472,33 +474,20 @@ def moving_steps(x, buf, xc, followers, leader_mask, target, fresh, dt, error, u
             reason = SAMPLE
             break
         if g > 0 and g % relink_every == 0:
-            moved = False
-            for i in range(n):
-                dx = cur[i, 0] - xb[i, 0]
-                dy = cur[i, 1] - xb[i, 1]
-                if dx * dx + dy * dy > half2:
-                    moved = True
-                    break
-            if moved:
+            if moved[0] > half:
                 ci, cj = pair_candidates(cur, reach + skin)
                 cw = _candidate_weights(n, ci, cj, b_ip, b_ix, b_d, key, high)
                 flags = _was_linked(ci, cj, w_ip, w_ix)
                 nflag = np.count_nonzero(flags)
-                xb = cur.copy()
                 new_flags = np.empty(ci.size, np.bool_)
-                near_ok = False
+                moved[0] = 0.0
+                moved[1] = np.inf
             # Links that are no candidates any more (moved apart beyond reach + skin since
             # the last relink) are removed too.
             dropped = w_ip[n] // 2 - nflag
-            if near_ok:
-                for i in range(n):
-                    dx = cur[i, 0] - xn[i, 0]
-                    dy = cur[i, 1] - xn[i, 1]
-                    if not dx * dx + dy * dy < reuse2:
-                        near_ok = False
-                        break
-            if near_ok:
-                new_flags[:] = flags
+            if moved[1] < reuse:
+                # Only the near list can have crossed a threshold: count its flips, and write
+                # the new flags only when there are some.
                 diff = 0
                 for t in range(near.size):
                     q = near[t]
@@ -507,25 +496,31 @@ def moving_steps(x, buf, xc, followers, leader_mask, target, fresh, dt, error, u
                     dx = cur[i, 0] - cur[j, 0]
                     dy = cur[i, 1] - cur[j, 1]
                     d = np.sqrt(dx * dx + dy * dy)
-                    f = d <= radius or (flags[q] and d <= reach)
-                    new_flags[q] = f
-                    if f != flags[q]:
+                    if (d <= radius or (flags[q] and d <= reach)) != flags[q]:
                         diff += 1
+                if diff:
+                    new_flags[:] = flags
+                    for t in range(near.size):
+                        q = near[t]
+                        i = ci[q]
+                        j = cj[q]
+                        dx = cur[i, 0] - cur[j, 0]
+                        dy = cur[i, 1] - cur[j, 1]
+                        d = np.sqrt(dx * dx + dy * dy)
+                        new_flags[q] = d <= radius or (flags[q] and d <= reach)
             else:
                 diff = _link_flags(cur, ci, cj, radius, reach, flags, new_flags)
                 near = _near_pairs(cur, ci, cj, radius, reach, band)
-                xn = cur.copy()
-                near_ok = True
+                moved[1] = 0.0
             diff += dropped
             if diff:
                 if check and not fresh:
                     rs0, rs1 = _residual2(l_ip, l_ix, l_d, followers, cur)
                     if not _cannot_hold(rs0, rs1, gmax, error, use_norm):
-                        # The old links' limit is needed: stop before the change. The near
-                        # list's flags were not applied: the next call tests every candidate.
+                        # The old links' limit is needed: stop before the change (its flags
+                        # are not kept: the next call tests every candidate again).
                         reason = TARGET
-                        xn = xn.copy()
-                        xn[0, 0] = np.nan
+                        moved[1] = np.inf
                         break
                 tmpf = flags
                 flags = new_flags
@@ -545,7 +540,7 @@ def moving_steps(x, buf, xc, followers, leader_mask, target, fresh, dt, error, u
                 check = True
                 dirty = True
         bound = check and not fresh
-        step_max2 = max_speed2
+        step2 = 0.0
         sq0 = 0.0
         sq1 = 0.0
         rs0 = 0.0
@@ -562,8 +557,8 @@ def moving_steps(x, buf, xc, followers, leader_mask, target, fresh, dt, error, u
             rs0 += a0 * a0
             rs1 += a1 * a1
             u0, u1, s2 = _cap2(a0, a1, cap_mode, vmax, vmax2)
-            if s2 > step_max2:
-                step_max2 = s2
+            if s2 > step2:
+                step2 = s2
             y0 = cur[i, 0] + dt * u0
             y1 = cur[i, 1] + dt * u1
             nxt[i, 0] = y0
@@ -577,7 +572,13 @@ def moving_steps(x, buf, xc, followers, leader_mask, target, fresh, dt, error, u
             # before taking it (nothing of it is kept), for the caller to compute their limit.
             reason = TARGET
             break
-        max_speed2 = step_max2
+        if step2 > max_speed2:
+            max_speed2 = step2
+        # No agent moved further than dt times the step's largest speed (leaders stand still),
+        # with a margin for rounding.
+        ds = dt * np.sqrt(step2) * (1.0 + 1e-9) + 1e-12
+        moved[0] += ds
+        moved[1] += ds
         tmp = cur
         cur = nxt
         nxt = tmp
@@ -592,4 +593,4 @@ def moving_steps(x, buf, xc, followers, leader_mask, target, fresh, dt, error, u
             break
     top[0] = max_speed2
     return (steps, reason, changes, last_change, cut_step, cut_count, lost, cur, nxt,
-            (w_ip, w_ix, w_d, l_ip, l_ix, l_d), (ci, cj, cw, flags, xb, near, xn), fresh, check, dirty)
+            (w_ip, w_ix, w_d, l_ip, l_ix, l_d), (ci, cj, cw, flags, near, moved), fresh, check, dirty)
