@@ -21,19 +21,32 @@ relinking loop does none of these yet, and no option is silently ignored):
   (:mod:`leaderlab.spectral._moving`), so a link that returns has its old weight.
 
 The loop (``_kernels/_relink.py``) finds the neighbours by a cell list compiled into the step
-loop and rebuilds the Laplacian's rows only when the links change; between changes it is the
-linear models' step, operation for operation. At every change the run stops in Python to compute
-the new network's limit, its rate ``lambda_min(L_FF(t))`` (sampled there: between changes it is
-constant) and which followers have no path to a leader.
+loop, between full distance tests tests only the pairs near a threshold (a near list), and
+rebuilds the Laplacian's rows only when the links change; between changes it is the linear
+models' step, operation for operation. It returns to Python only where it needs the limit of the
+current links (below), to sample the rate, to record, or at the end: not at every change.
 
 Convergence time: the criterion of Definition 1 is checked against the limit of the current
 network, ``x_F* = -L_FF(t)^{-1} L_FL(t) x_L`` (on a component without a leader: the mean of its
-states when the links last changed, which the symmetric dynamics keep). The run stops at the
-first step at which it holds and relinking at that limit leaves the links unchanged: from then on
-the links do not change (no pair is within ``error`` of a threshold; not checked), so this is
-Definition 1's time against the limit of the final network, the limit the run actually
-approaches. ``euler``'s step is checked for stability (``dt lambda_max(L_FF(t)) < 2``) at every
-change.
+states when the links last changed, which the symmetric dynamics keep), on every state, as if
+that limit were solved for at every change. It is solved only where the criterion may hold:
+after a change the loop steps on while the followers' residual ``r = (L x)_F``, which every step
+sums anyway, proves it fails (``|x_F - x_F*| >= |r| / lambda_max(L_FF)`` on each axis, with
+Gershgorin's bound ``lambda_max(L_FF) <= 2 max_F d_i`` and a margin of 100, far beyond the
+rounding of the limit's solve), and stops for the limit otherwise; while the links change every
+few steps the followers are far from any limit, so a run of thousands of changes solves a handful
+of limits. The run stops at the first step at which the criterion holds and relinking at that
+limit leaves the links unchanged: from then on the links do not change (no pair is within
+``error`` of a threshold; not checked), so this is Definition 1's time against the limit of the
+final network, the limit the run actually approaches. ``euler``'s step is checked for stability
+(``dt lambda_max(L_FF) < 2``) on the final network.
+
+The rate ``lambda_min(L_FF(t))`` is sampled, not computed at every change: at t = 0, on the first
+network of the changes, on the final network, and on a log-spaced time grid between
+(:data:`RATE_T0`, :data:`RATE_PER_DECADE`: at the first step at or after each grid time at which
+the links differ from the last sample, the links the previous step used). ``rate_min`` is the
+minimum over these samples: an upper bound on the minimum over every network the run passed
+through, which can be lower between two samples.
 
 Observables (None for a run with fixed links): ``link_changes``, ``rate_min``, ``rate_final``,
 ``cutoff_time``, ``cutoff_count``, ``lost_followers``, ``last_change_time``,
@@ -43,7 +56,8 @@ every leader, at a limit whose links do not change, has status ``"disconnected"`
 lambda_max(L_FF) >= 2``: followers that bunch up link to many more neighbours; ``saturated``'s
 capped speeds then chatter about the limit until the budget runs out) has status ``"diverged"``
 and a reason that gives the measured ``dt lambda_max(L_FF)``. ``info["links"]`` holds the rate's
-samples (``times``, ``rates``) and the final network's edges.
+samples (``times``, ``rates``: a sample's time is the step at which it was taken) and the final
+network's edges.
 
 A run whose links never change returns the fixed-link model's own result (its closed forms
 included), with the observables added: with an unchanged link set the loop above performs the
@@ -83,7 +97,9 @@ LINK_DEFAULTS = {"link_radius": None, "hysteresis": 0.0, "relink_every": 1, "lin
 #: What a run with changing links measures (None with fixed links).
 LINK_OBSERVABLES = (
     Observable("link_changes", "", "lower", "links added plus links removed over the run", kind="int"),
-    Observable("rate_min", "1/s", "higher", "the smallest lambda_min(L_FF(t)) over the run's networks"),
+    Observable("rate_min", "1/s", "higher",
+               "the smallest lambda_min(L_FF(t)) sampled along the run (t = 0, the first and final networks, "
+               "a log-spaced time grid)"),
     Observable("rate_final", "1/s", "higher", "lambda_min(L_FF) of the final network (0: followers cut off)"),
     Observable("cutoff_time", "s", "higher",
                "first time a follower had no path to any leader (inf: never)"),

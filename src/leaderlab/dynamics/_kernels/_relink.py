@@ -145,18 +145,23 @@ def _was_linked(ci, cj, indptr, indices):
     return out
 
 
+@njit(nogil=True, inline="always")
+def _linked(x, i, j, radius, reach, was):
+    """Whether ``i`` and ``j`` are linked at ``x``: within ``radius``, or within ``reach`` if
+    linked before (``was``)."""
+    dx = x[i, 0] - x[j, 0]
+    dy = x[i, 1] - x[j, 1]
+    d = np.sqrt(dx * dx + dy * dy)
+    return d <= radius or (was and d <= reach)
+
+
 @njit(nogil=True)
 def _link_flags(x, ci, cj, radius, reach, was, out):
     """Which candidates are linked at ``x``: within ``radius``, or within ``reach`` if linked
     before (``was``). Returns how many differ from ``was``."""
     diff = 0
     for q in range(ci.size):
-        i = ci[q]
-        j = cj[q]
-        dx = x[i, 0] - x[j, 0]
-        dy = x[i, 1] - x[j, 1]
-        d = np.sqrt(dx * dx + dy * dy)
-        f = d <= radius or (was[q] and d <= reach)
+        f = _linked(x, ci[q], cj[q], radius, reach, was[q])
         out[q] = f
         if f != was[q]:
             diff += 1
@@ -491,23 +496,13 @@ def moving_steps(x, buf, xc, followers, leader_mask, target, fresh, dt, error, u
                 diff = 0
                 for t in range(near.size):
                     q = near[t]
-                    i = ci[q]
-                    j = cj[q]
-                    dx = cur[i, 0] - cur[j, 0]
-                    dy = cur[i, 1] - cur[j, 1]
-                    d = np.sqrt(dx * dx + dy * dy)
-                    if (d <= radius or (flags[q] and d <= reach)) != flags[q]:
+                    if _linked(cur, ci[q], cj[q], radius, reach, flags[q]) != flags[q]:
                         diff += 1
                 if diff:
                     new_flags[:] = flags
                     for t in range(near.size):
                         q = near[t]
-                        i = ci[q]
-                        j = cj[q]
-                        dx = cur[i, 0] - cur[j, 0]
-                        dy = cur[i, 1] - cur[j, 1]
-                        d = np.sqrt(dx * dx + dy * dy)
-                        new_flags[q] = d <= radius or (flags[q] and d <= reach)
+                        new_flags[q] = _linked(cur, ci[q], cj[q], radius, reach, flags[q])
             else:
                 diff = _link_flags(cur, ci, cj, radius, reach, flags, new_flags)
                 near = _near_pairs(cur, ci, cj, radius, reach, band)
