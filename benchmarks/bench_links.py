@@ -8,10 +8,12 @@ rebuilt when the links change. Baselines timed in the same run: the same loop ne
 (the linear step on fixed links, the static loop's arithmetic), scipy's ``cKDTree`` built and
 queried (``query_pairs``) every step, and numpy's all pairwise distances every step (up to
 1,000 agents). ``cell list`` is one full search by our cell list (the cost of a Verlet
-rebuild). Every per-step time is this process's CPU time (``time.process_time``; all of it is
-single-threaded), the minimum over 3 blocks of steps: on a machine shared by many programs wall
-time measures the share of a core we got, not the code. The blocks are the run's first steps
-(from t = 0), where the followers move fastest and the links change most.
+rebuild); ``fixed links at the end``: the same loop never relinking, from where ours ended
+(the links the followers have formed, denser than at t = 0). Every per-step time is this process's CPU time (``time.process_time``; all of it is
+single-threaded): on a machine shared by many programs wall time measures the share of a core
+we got, not the code. Ours: the run's first block of steps (from t = 0, where the followers
+move fastest and the links change most), then the minimum over the next 3 blocks; the
+baselines: the minimum over 3 blocks.
 
     python benchmarks/bench_links.py [--quick]
 """
@@ -40,8 +42,9 @@ def _setup(n, seed=1):
     return net
 
 
-def _loop(net, leaders, relink_every):
-    """A closure stepping ``moving_steps`` ``steps`` steps from where the last call left."""
+def _loop(net, leaders, relink_every, start=None):
+    """A closure stepping ``moving_steps`` ``steps`` steps from where the last call left (first
+    from the network's positions and links, or from another loop's state ``start``)."""
     n = net.n
     leaders = np.asarray(leaders, dtype=np.int64)
     followers = np.setdiff1d(np.arange(n), leaders).astype(np.int64)
@@ -60,17 +63,20 @@ def _loop(net, leaders, relink_every):
     # the paper's dt = 1 ms is not, and an oscillating swarm would time relinks of its own making.
     dt = min(1e-3, 0.9 / float(net.degrees.max()))
     st = {"x": x.copy(), "buf": x.copy(), "links": links, "cand": cand, "total": 0, "changes": 0}
+    if start is not None:
+        st.update(x=start["x"].copy(), buf=start["buf"].copy(), links=start["links"], total=start["total"],
+                  cand=tuple(a.copy() for a in start["cand"]))
     xc = x.copy()
 
     def run(steps):
-        # check False: the criterion is not tested (the run never meets it here), so the loop
-        # never stops for a limit; dirty False: no rate samples.
-        out = moving_steps(st["x"], st["buf"], xc, followers, mask, target, False, dt, 5e-10, False, steps,
+        # error -1: the criterion can never hold, so the loop never stops for a limit (a change
+        # turns the test on); dirty False: no rate samples.
+        out = moving_steps(st["x"], st["buf"], xc, followers, mask, target, False, dt, -1.0, False, steps,
                            st["total"] + 1, relink_every, 0, np.inf, np.zeros(1), RADIUS, reach,
                            SKIN * reach, BAND * reach, st["links"], st["cand"], base, key, 50.0, False, False, 2**62)
         st["x"], st["buf"], st["links"], st["cand"] = out[7], out[8], out[9], out[10]
         st["total"] += out[0]
-        st["changes"] += out[3]
+        st["changes"] += out[2]
         return out[0]
 
     st["dt"] = dt
@@ -81,8 +87,9 @@ def _per_step(fn, steps, repeat=3):
     best = np.inf
     for _ in range(repeat):
         t0 = time.process_time()
-        fn(steps)
-        best = min(best, (time.process_time() - t0) / steps)
+        done = fn(steps)
+        done = done if isinstance(done, int) else steps
+        best = min(best, (time.process_time() - t0) / done)
     return best
 
 
@@ -98,9 +105,17 @@ def main(quick=False):
         moving, st = _loop(net, leaders, 1)
         fixed, _ = _loop(net, leaders, 2**53)
         moving(2), fixed(2)  # compile
-        # Ours first from t = 0 (the links change most while the followers move fastest).
+        # Ours first from t = 0 (the links change most while the followers move fastest), then
+        # the next blocks (fewer changes as the followers slow down).
+        t_first = _per_step(moving, steps, repeat=1)
+        changes_first, steps_first = st["changes"], st["total"]
         t_moving = _per_step(moving, steps)
         t_fixed = _per_step(fixed, steps)
+        # The same loop never relinking from where ours ended: the linear step on the links the
+        # followers have formed by then (denser than at t = 0: they bunch up).
+        now, _ = _loop(net, leaders, 2**53, start=st)
+        now(2)
+        t_now = _per_step(now, steps)
         x = st["x"]
         reach = RADIUS + SKIN * RADIUS
         pair_candidates(x, reach)
@@ -118,14 +133,20 @@ def main(quick=False):
             t_all = _per_step(allpairs, max(steps // 20, 3))
         else:
             t_all = np.nan
-        relink = t_moving - t_fixed
-        rows.append([f"{n:,}", f"{net.weights.nnz // 2:,}", f"{t_moving * 1e6:,.1f}", f"{t_fixed * 1e6:,.1f}",
-                     f"{relink * 1e6:,.1f}", f"{t_cells * 1e6:,.1f}", f"{t_tree * 1e6:,.1f}",
+        relink = t_first - t_fixed
+        rows.append([f"{n:,}", f"{net.weights.nnz // 2:,}", f"{t_first * 1e6:,.1f}", f"{t_moving * 1e6:,.1f}",
+                     f"{t_fixed * 1e6:,.1f}", f"{t_now * 1e6:,.1f}", f"{relink * 1e6:,.1f}", f"{t_first / t_fixed:.2f}x",
+                     f"{t_moving / t_now:.2f}x", f"{t_cells * 1e6:,.1f}", f"{t_tree * 1e6:,.1f}",
                      "-" if np.isnan(t_all) else f"{t_all * 1e6:,.0f}",
-                     f"{t_tree / max(relink, 1e-9):.1f}x", f"{st['changes']:,} in {st['total']:,}", f"{st['dt'] * 1e3:.3g}"])
-    header = ["n", "links at t = 0", "ours, step with relink (µs)", "fixed links, step (µs)",
-              "relink share (µs)", "cell list, one full search (µs)", "cKDTree build + query_pairs (µs)",
-              "numpy all pairs (µs)", "cKDTree / our relink", "link changes in steps", "dt (ms)"]
+                     f"{t_tree / max(relink, 1e-9):.1f}x", f"{changes_first:,} in {steps_first:,}",
+                     f"{st['changes'] - changes_first:,} in {st['total'] - steps_first:,}", f"{st['dt'] * 1e3:.3g}"])
+    header = ["n", "links at t = 0", "ours, first block (µs)", "ours, next blocks (µs)",
+              "fixed links at t = 0, step (µs)", "fixed links at the end, step (µs)",
+              "relink share, first block (µs)", "ours / fixed at t = 0, first block",
+              "ours / fixed at the end, next blocks",
+              "cell list, one full search (µs)", "cKDTree build + query_pairs (µs)",
+              "numpy all pairs (µs)", "cKDTree / our relink", "link changes in steps, first block",
+              "link changes in steps, next blocks", "dt (ms)"]
     return "\n".join([
         "## Changing links: the relinking neighbour search per step",
         "",
