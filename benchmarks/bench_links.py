@@ -2,9 +2,10 @@
 1,000 and 10,000 agents at the paper's density (100 per 10 m x 10 m, range 3 m), 5 leaders.
 
 Ours, per step, inside the compiled loop (``_kernels/_relink.py: moving_steps``), relinking
-before every step: the Verlet test (has an agent moved half the skin?), the distance test of the
-candidate pairs, the cell list searched again when the test fires, and the Laplacian's rows
-rebuilt when the links change. Baselines timed in the same run: the same loop never relinking
+before every step: the Verlet test (may an agent have moved half the skin?), the distance test of
+the near list (or of every candidate pair once an agent may have moved half the band), the cell
+list searched again when the Verlet test fires, and the Laplacian's rows rebuilt when the links
+change. Baselines timed in the same run: the same loop never relinking
 (the linear step on fixed links, the static loop's arithmetic), scipy's ``cKDTree`` built and
 queried (``query_pairs``) every step, and numpy's all pairwise distances every step (up to
 1,000 agents). ``cell list`` is one full search by our cell list (the cost of a Verlet
