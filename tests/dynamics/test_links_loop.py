@@ -120,3 +120,19 @@ def test_limits_are_solved_only_where_the_criterion_may_hold(monkeypatch):
     r = ll.simulate(net, leaders, model="euler", link_radius=3.0, dt=2e-4)
     assert r.status == "converged" and r.link_changes > 1000
     assert len(calls) <= 10
+
+
+@pytest.mark.parametrize("model", ["euler", "saturated"])
+def test_a_budget_that_ends_at_the_convergence_step_converges(model):
+    # The state after the last step is tested too (after a change the loop tests a state at the
+    # next step's sums, and after the last step there is none): with max_steps at the step the
+    # run meets the criterion it converges there, one step fewer does not.
+    net = ll.random_geometric_network(40, side=6.5, seed=0)
+    leaders = ll.select_leaders(net, 3, "kmeans", seed=0)
+    kw = dict(model=model, link_radius=3.0, error=1e-3)
+    r = ll.simulate(net, leaders, **kw, max_steps=60000)
+    assert r.status in ("converged", "disconnected") and r.link_changes > 0
+    at = ll.simulate(net, leaders, **kw, max_steps=r.steps)
+    assert at.status == r.status and at.steps == r.steps and np.array_equal(at.final_state, r.final_state)
+    before = ll.simulate(net, leaders, **kw, max_steps=r.steps - 1)
+    assert before.status == "max_steps" and before.steps == r.steps - 1

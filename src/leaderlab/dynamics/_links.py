@@ -330,6 +330,12 @@ def run_moving(problem, *, static, mode, v_max, check_stability, link_radius, hy
             met = _consistent(problem, x, target, radius, reach, links, base, key)
             # Within error of a limit whose links differ: step on until the links change.
             check = met
+    if not met and not unstable and not fresh and check:
+        # The last step's state, which the loop tests at the next step's sums, against its
+        # links' limit.
+        target = np.ascontiguousarray(limit_state(_network(links, n), leaders, xc))
+        if initial_met(x, followers, target, problem.error, problem.use_norm):
+            met = _consistent(problem, x, target, radius, reach, links, base, key)
     if every is not None and rec_steps[-1] != total:
         records.append(x.copy())
         rec_steps.append(total)
