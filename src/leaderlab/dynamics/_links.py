@@ -21,7 +21,7 @@ relinking loop does none of these yet, and no option is silently ignored):
   (:mod:`leaderlab.spectral._moving`), so a link that returns has its old weight.
 
 The loop (``_kernels/_relink.py``) finds the neighbours by a cell list compiled into the step
-loop, between full distance tests tests only the pairs near a threshold (a near list), and
+loop, tests only the pairs near a threshold (a near list) between two full distance tests, and
 rebuilds the Laplacian's rows only when the links change; between changes it is the linear
 models' step, operation for operation. It returns to Python only where it needs the limit of the
 current links (below), to sample the rate, to record, or at the end: not at every change.
@@ -82,7 +82,7 @@ from ._kernels._relink import (BLOWN, MET, SAMPLE, TARGET, initial_candidates, l
                                moving_steps)
 
 __all__ = ["LINK_OPTIONS", "LINK_DEFAULTS", "LINK_OBSERVABLES", "links_on", "link_params",
-           "unmeasured", "with_unmeasured", "run_moving", "check_links", "formation_refused"]
+           "unmeasured", "with_unmeasured", "run_moving", "check_links", "formation_refused", "rate_grid_step"]
 
 #: The changing links' options (see the module docstring), part of the linear models' OPTIONS.
 LINK_OPTIONS = {
@@ -231,7 +231,7 @@ BAND = 0.01
 
 def rate_grid_step(g, dt):
     """The first step after ``g`` on the rate's time grid (:data:`RATE_T0`, :data:`RATE_PER_DECADE`):
-    the smallest ``s > g`` with ``s >= t_m / dt`` for some ``m`` and ``t_m > g dt``."""
+    the smallest ``ceil(t_m / dt)`` above ``g``."""
     m = 0 if g * dt < RATE_T0 else max(0, math.floor(RATE_PER_DECADE * math.log10(g * dt / RATE_T0)))
     while True:
         s = math.ceil(RATE_T0 * 10.0 ** (m / RATE_PER_DECADE) / dt)
