@@ -136,3 +136,24 @@ def test_a_budget_that_ends_at_the_convergence_step_converges(model):
     assert at.status == r.status and at.steps == r.steps and np.array_equal(at.final_state, r.final_state)
     before = ll.simulate(net, leaders, **kw, max_steps=r.steps - 1)
     assert before.status == "max_steps" and before.steps == r.steps - 1
+
+
+def test_capped_speeds_cut_off_a_group_that_gathers_where_its_mean_moved():
+    # Leader 0 pulls follower 1 away; the chain 2 - 3 - 4 hangs on 1 by one link 2.99 m long,
+    # which breaks within a few steps while the chain's speeds are capped. Capped speeds are not
+    # antisymmetric (u2 = u3 = v_max to the right, u4 = v_max to the left at first), so the
+    # chain's mean moves before it gathers: the run must end "disconnected" at the point where
+    # the three have gathered, not run out its budget against the mean at the cut.
+    pos = np.array([[-1.0, 0.0], [0.0, 0.0], [2.99, 0.0], [3.99, 0.0], [5.99, 0.0]])
+    w = np.zeros((5, 5))
+    for i, j, wij in [(0, 1, 50.0), (1, 2, 0.01), (2, 3, 50.0), (3, 4, 50.0)]:
+        w[i, j] = w[j, i] = wij
+    net = ll.Network(sp.csr_array(w), pos)
+    r = ll.simulate(net, [0], model="saturated", link_radius=3.0, error=1e-6, max_steps=200000)
+    assert r.status == "disconnected" and r.cutoff_count == 3 and r.lost_followers == 3
+    chain = r.final_state[2:]
+    mean_at_cut = pos[2:].mean(axis=0)
+    # Gathered at one point, which is not the mean at t = 0 (nor at the cut, a step later).
+    assert np.all(np.abs(chain - chain.mean(axis=0)) <= 1e-6)
+    assert abs(chain.mean(axis=0)[0] - mean_at_cut[0]) > 1e-3
+    assert np.allclose(r.limit_state[2:], chain.mean(axis=0), atol=1e-6)

@@ -28,7 +28,10 @@ current links (below), to sample the rate, to record, or at the end: not at ever
 
 Convergence time: the criterion of Definition 1 is checked against the limit of the current
 network, ``x_F* = -L_FF(t)^{-1} L_FL(t) x_L`` (on a component without a leader: the mean of its
-states when the links last changed, which the symmetric dynamics keep), on every state, as if
+states when the links last changed, which euler's symmetric dynamics keep; with capped speeds,
+which move that mean until the component's speeds fall below the cap, the mean of its current
+states, solved again at least every :data:`CAPPED_REFRESH` steps while followers are cut off, so
+that a run that loses followers ends "disconnected" where they have gathered), on every state, as if
 that limit were solved for at every change. It is solved only where the criterion may hold:
 after a change the loop steps on while the followers' residual ``r = (L x)_F``, which every step
 sums anyway, proves it fails (``|x_F - x_F*| >= |r| / lambda_max(L_FF)`` on each axis, with
@@ -229,6 +232,11 @@ SKIN = 0.1
 BAND = 0.01
 
 
+#: With capped speeds and followers cut off from every leader, the limit is solved again from the
+#: current states at least every this many steps (see the module docstring).
+CAPPED_REFRESH = 10000
+
+
 def rate_grid_step(g, dt):
     """The first step after ``g`` on the rate's time grid (:data:`RATE_T0`, :data:`RATE_PER_DECADE`):
     the smallest ``ceil(t_m / dt)`` above ``g``."""
@@ -292,10 +300,15 @@ def run_moving(problem, *, static, mode, v_max, check_stability, link_radius, hy
     if initial_met(x, followers, target, problem.error, problem.use_norm):
         met = _consistent(problem, x, target, radius, reach, links, base, key)
         check = met
+    # Capped speeds move the mean of a component without a leader (the caps are not antisymmetric)
+    # until its speeds fall below the cap: its limit is the mean of its current states.
+    capped = math.isfinite(v_max)
     while not met and total < problem.max_steps:
         budget = problem.max_steps - total
         if every is not None:
             budget = min(budget, every - total % every)
+        if capped and lost_now:
+            budget = min(budget, CAPPED_REFRESH)
         out = moving_steps(x, buf, xc, followers, leader_mask, target, fresh, dt, problem.error,
                            problem.use_norm, budget, total, relink_every, mode, v_max, top, radius,
                            reach, skin, band, links, cand, base, key, _HIGH, check, dirty, sample_at)
@@ -319,9 +332,8 @@ def run_moving(problem, *, static, mode, v_max, check_stability, link_radius, hy
             rates.append(_spectrum(problem, _network(links, n), lost_now > 0, need_max=False)[0])
             dirty = False
             sample_at = rate_grid_step(total, dt)
-        elif why == TARGET:
-            # The positions at the last change hold the means that components without a leader keep.
-            target = np.ascontiguousarray(limit_state(_network(links, n), leaders, xc))
+        elif why == TARGET or (capped and lost_now and fresh and check and not met):
+            target = _limit(links, n, leaders, x if capped else xc)
             fresh = True
             if initial_met(x, followers, target, problem.error, problem.use_norm):
                 met = _consistent(problem, x, target, radius, reach, links, base, key)
@@ -333,7 +345,7 @@ def run_moving(problem, *, static, mode, v_max, check_stability, link_radius, hy
     if not met and not unstable and not fresh and check:
         # The last step's state, which the loop tests at the next step's sums, against its
         # links' limit.
-        target = np.ascontiguousarray(limit_state(_network(links, n), leaders, xc))
+        target = _limit(links, n, leaders, x if capped else xc)
         if initial_met(x, followers, target, problem.error, problem.use_norm):
             met = _consistent(problem, x, target, radius, reach, links, base, key)
     if every is not None and rec_steps[-1] != total:
@@ -342,7 +354,7 @@ def run_moving(problem, *, static, mode, v_max, check_stability, link_radius, hy
         rec_links.append(_pairs(links[0], links[1]))
     if changes:
         cur_net = _network(links, n)
-        state = _State(problem, cur_net, xc, need_max=check_stability)
+        state = _State(problem, cur_net, x if capped else xc, need_max=check_stability)
         times.append(total * dt)
         rates.append(state.rate)
     pred = predict_final_network(net, leaders, radius=radius, hysteresis=hysteresis,
@@ -402,6 +414,11 @@ def _pairs(indptr, indices):
     rows = np.repeat(np.arange(indptr.size - 1), np.diff(indptr))
     keep = rows < indices
     return np.column_stack([rows[keep], indices[keep]])
+
+
+def _limit(links, n, leaders, x):
+    """The followers' limit on the loop's links, components without a leader at their means in ``x``."""
+    return np.ascontiguousarray(limit_state(_network(links, n), leaders, x))
 
 
 def _network(links, n):
