@@ -23,14 +23,118 @@ def _good():
     return ll.random_geometric_network(100, seed=1)
 
 
+class Zeros:
+    """An all-zero array of ``shape`` and ``dtype`` that is never allocated: written into an
+    archive by :func:`_savez_zeros` (a memory bomb's gigabytes cost no time to write)."""
+
+    def __init__(self, shape, dtype=np.float64):
+        self.shape, self.dtype = tuple(shape), np.dtype(dtype)
+
+
+def _crc32_zeros(crc, n):
+    """``zlib.crc32(bytes(n), crc)`` without the n bytes: one zero byte maps CRC-32's register
+    linearly (eight shifts with the polynomial), so n of them are that map's n-th power."""
+    def apply(mat, v):
+        out, i = 0, 0
+        while v:
+            if v & 1:
+                out ^= mat[i]
+            v >>= 1
+            i += 1
+        return out
+
+    def zero_byte(r):
+        for _ in range(8):
+            r = (r >> 1) ^ (0xEDB88320 if r & 1 else 0)
+        return r
+
+    mat = [zero_byte(1 << i) for i in range(32)]
+    r = crc ^ 0xFFFFFFFF
+    while n:
+        if n & 1:
+            r = apply(mat, r)
+        mat = [apply(mat, c) for c in mat]
+        n >>= 1
+    return r ^ 0xFFFFFFFF
+
+
+def _savez_zeros(path, arrays):
+    """What ``np.savez_compressed(path, **arrays)`` writes (a zip of deflated .npy files, the
+    same arrays when read back), where each :class:`Zeros` is deflated without being built:
+    its zeros are one fully flushed deflate segment of 16 MiB repeated (a full flush ends on a
+    byte boundary and refers to nothing before it, so copies of it concatenate into one valid
+    stream) and a last segment; its CRC from :func:`_crc32_zeros`."""
+    import io
+    import struct
+    import zlib
+
+    chunk = 1 << 24
+    co = zlib.compressobj(6, zlib.DEFLATED, -15)
+    segment = co.compress(bytes(chunk)) + co.flush(zlib.Z_FULL_FLUSH)
+    members, offset = [], 0
+    with open(path, "wb") as fh:
+        for name, a in arrays.items():
+            head = io.BytesIO()
+            if isinstance(a, Zeros):
+                np.lib.format.write_array_header_1_0(
+                    head, {"descr": np.lib.format.dtype_to_descr(a.dtype), "fortran_order": False,
+                           "shape": a.shape})
+                zeros = int(np.prod(a.shape, dtype=object)) * a.dtype.itemsize
+            else:
+                np.lib.format.write_array(head, np.asanyarray(a), allow_pickle=False)
+                zeros = 0
+            head = head.getvalue()
+            size = len(head) + zeros
+            assert size < 2**32 - 1  # no zip64 records needed
+            crc = _crc32_zeros(zlib.crc32(head), zeros)
+            co = zlib.compressobj(6, zlib.DEFLATED, -15)
+            body = [co.compress(head) + co.flush(zlib.Z_FULL_FLUSH)] + [segment] * (zeros // chunk)
+            co = zlib.compressobj(6, zlib.DEFLATED, -15)
+            body.append(co.compress(bytes(zeros % chunk)) + co.flush())
+            csize = sum(map(len, body))
+            fname = f"{name}.npy".encode()
+            fields = (20, 0, 8, 0, 0x21, crc, csize, size, len(fname))
+            fh.write(struct.pack("<IHHHHHIIIHH", 0x04034B50, *fields, 0) + fname)
+            for part in body:
+                fh.write(part)
+            members.append((fields, fname, offset))
+            offset += 30 + len(fname) + csize
+        start = offset
+        for fields, fname, at in members:
+            fh.write(struct.pack("<IH", 0x02014B50, 20) + struct.pack("<HHHHHIIIH", *fields)
+                     + struct.pack("<HHHHII", 0, 0, 0, 0, 0, at) + fname)
+            offset += 46 + len(fname)
+        fh.write(struct.pack("<IHHHHIIH", 0x06054B50, 0, 0, len(members), len(members), offset - start,
+                             start, 0))
+
+
 def _write_npz(path, **arrays):
     w = _good().weights
     base = dict(format_version=np.int64(1), n=np.int64(100), indptr=w.indptr.copy(),
                 indices=w.indices.copy(), data=w.data.copy())
     base.update(arrays)
     base = {k: v for k, v in base.items() if v is not None}
-    np.savez_compressed(path, **base)
+    if any(isinstance(v, Zeros) for v in base.values()):
+        _savez_zeros(path, base)
+    else:
+        np.savez_compressed(path, **base)
     return path
+
+
+def test_arrays_written_without_being_built_read_back_as_zeros(tmp_path):
+    # The writer of the memory bombs below, checked where its arrays are small: numpy reads
+    # the archive back (checking each member's CRC) as the same arrays.
+    import zlib
+
+    for crc, n in ((0, 0), (0, 1), (12345, 1000), (zlib.crc32(b"leaderlab"), (1 << 24) + 7)):
+        assert _crc32_zeros(crc, n) == zlib.crc32(bytes(n), crc)
+    shapes = {"a": ((1 << 21) + 3,), "b": (5, 2), "c": (0,)}
+    path = _write_npz(tmp_path / "z.npz", **{k: Zeros(s, np.int32 if k == "a" else np.float64)
+                                             for k, s in shapes.items()})
+    with np.load(path) as z:
+        for k, s in shapes.items():
+            assert z[k].shape == s and not z[k].any()
+        assert np.array_equal(z["data"], _good().weights.data) and int(z["n"]) == 100
 
 
 def _bad_indices():
@@ -64,11 +168,11 @@ NPZ_CASES = {
     "NaN weight": (dict(data=np.where(np.arange(_good().weights.nnz) == 3, np.nan, _good().weights.data)),
                    "NaN"),
     "float indices": (dict(indices=_good().weights.indices.astype(float)), "integer"),
-    "positions of another shape": (dict(positions=np.zeros((200_000_000, 2))), "positions has shape"),
+    "positions of another shape": (dict(positions=Zeros((200_000_000, 2))), "positions has shape"),
     "missing indptr": (dict(indptr=None), "missing"),
     "a newer format": (dict(format_version=np.int64(99)), "format_version"),
     # 10^9 nodes declared by a few compressed kilobytes of zeros: refused by size, not loaded.
-    "memory bomb": (dict(n=np.int64(300_000_000), indptr=np.zeros(300_000_001, np.int32),
+    "memory bomb": (dict(n=np.int64(300_000_000), indptr=Zeros((300_000_001,), np.int32),
                          indices=np.zeros(0, np.int32), data=np.zeros(0)), "would need about"),
 }
 
