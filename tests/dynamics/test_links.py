@@ -273,6 +273,19 @@ def test_bad_link_options_are_refused(bad, what):
         ll.simulate(net, [0], model="saturated", **bad)
 
 
+def _simulate_cli(capsys, *argv):
+    """``leaderlab simulate ...`` in this process (the command line's own code, without a
+    process start-up): exit status, stdout, stderr. An uncaught exception fails the test."""
+    from leaderlab.cli import main
+
+    try:
+        code = main(["simulate", *map(str, argv)])
+    except SystemExit as exc:  # argparse's usage errors
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
 @pytest.mark.parametrize("flags, what", [(["--link-radius", "-1"], "link_radius"),
                                          (["--link-radius", "3", "--hysteresis", "-0.5"], "hysteresis"),
                                          (["--link-radius", "3", "--relink-every", "0"], "relink_every"),
@@ -283,45 +296,35 @@ def test_bad_link_options_are_refused(bad, what):
                                           "link_radius == 3.0 (changing links) and accel_max"),
                                          (["--link-radius", "3", "--model", "euler", "--formation", "initial"],
                                           "link_radius == 3.0 (changing links) and formation")])
-def test_bad_link_flags_one_line_exit_2(tmp_path, flags, what):
-    import subprocess
-    import sys
-
+def test_bad_link_flags_one_line_exit_2(tmp_path, capsys, flags, what):
     path = tmp_path / "net.npz"
     ll.save_network(ll.random_geometric_network(20, seed=1), path)
-    p = subprocess.run([sys.executable, "-m", "leaderlab", "simulate", str(path), "--leaders", "0",
-                        "--model", "saturated", *flags], capture_output=True, text=True)
-    assert p.returncode == 2, p.stderr
-    assert what in p.stderr and len(p.stderr.strip().splitlines()) == 1 and "Traceback" not in p.stderr
+    code, _, err = _simulate_cli(capsys, path, "--leaders", "0", "--model", "saturated", *flags)
+    assert code == 2, err
+    assert what in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
 
 @pytest.mark.parametrize("model", ["continuous", "epuck2", "physical"])
-def test_link_flags_refused_by_the_other_models(tmp_path, model):
+def test_link_flags_refused_by_the_other_models(tmp_path, capsys, model):
     # physical's own "radius" is its body's; the links' range is another option, link_radius.
-    import subprocess
-    import sys
-
     path = tmp_path / "net.npz"
     ll.save_network(ll.random_geometric_network(20, seed=1), path)
-    p = subprocess.run([sys.executable, "-m", "leaderlab", "simulate", str(path), "--leaders", "0",
-                        "--model", model, "--link-radius", "3"], capture_output=True, text=True)
-    assert p.returncode == 2, p.stderr
-    err = p.stderr.strip()
+    code, _, err = _simulate_cli(capsys, path, "--leaders", "0", "--model", model, "--link-radius", "3")
+    assert code == 2, err
+    err = err.strip()
     assert "--link-radius" in err and model in err and len(err.splitlines()) == 1 and "Traceback" not in err
 
 
-def test_simulate_json_with_links(tmp_path):
+def test_simulate_json_with_links(tmp_path, capsys):
     import json
-    import subprocess
-    import sys
 
     path = tmp_path / "net.npz"
     net = ll.random_geometric_network(30, side=6.0, seed=2)
     ll.save_network(net, path)
-    p = subprocess.run([sys.executable, "-m", "leaderlab", "simulate", str(path), "--leaders", "0,5",
-                        "--model", "euler", "--link-radius", "3", "--json"], capture_output=True, text=True)
-    assert p.returncode == 0, p.stderr
-    out = json.loads(p.stdout)
+    code, stdout, err = _simulate_cli(capsys, path, "--leaders", "0,5", "--model", "euler", "--link-radius", "3",
+                                      "--json")
+    assert code == 0, err
+    out = json.loads(stdout)
     r = ll.simulate(net, [0, 5], model="euler", link_radius=3.0)
     assert out["steps"] == r.steps and out["link_changes"] == r.link_changes
 

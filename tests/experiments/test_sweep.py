@@ -71,9 +71,28 @@ def test_serial_rows_are_complete_and_consistent(reference):
         assert convergence_rate(net, leaders) == pytest.approx(g["rate"].iloc[0], rel=1e-9)
 
 
-def test_processes_and_local_dask_cluster_give_identical_rows(reference, tmp_path):
-    run_sweep(SMALL, tmp_path / "p.sqlite", executor="processes", workers=2, quiet=True)
-    pd.testing.assert_frame_equal(comparable(read_results(tmp_path / "p.sqlite")), comparable(reference))
+def _client_threads():
+    """The client's BLAS and OpenMP thread counts by library, and its thread variables."""
+    from threadpoolctl import threadpool_info
+
+    return ({p["filepath"]: p["num_threads"] for p in threadpool_info()},
+            {v: os.environ.get(v) for v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")})
+
+
+@pytest.fixture(scope="module")
+def processes_run(tmp_path_factory):
+    """SMALL on 2 worker processes, once for the tests that need such a run (worker start-up
+    is most of its cost): its rows, and the client's thread settings just before and after."""
+    import sklearn.cluster  # noqa: F401  (its OpenMP runtime is loaded from the start)
+
+    path = tmp_path_factory.mktemp("processes") / "p.sqlite"
+    before = _client_threads()
+    run_sweep(SMALL, path, executor="processes", workers=2, quiet=True)
+    return read_results(path), before, _client_threads()
+
+
+def test_processes_and_local_dask_cluster_give_identical_rows(reference, processes_run, tmp_path):
+    pd.testing.assert_frame_equal(comparable(processes_run[0]), comparable(reference))
     run_sweep(SMALL, tmp_path / "d.sqlite", executor="dask", workers=2, quiet=True)
     pd.testing.assert_frame_equal(comparable(read_results(tmp_path / "d.sqlite")), comparable(reference))
 
@@ -373,24 +392,20 @@ def test_progress_bar_only_on_a_terminal():
     assert format_duration(3725) == "1h 02m" and format_duration(75) == "1m 15s"
 
 
-def test_client_thread_settings_are_left_as_they_were(tmp_path):
+def test_client_thread_settings_are_left_as_they_were(tmp_path, processes_run):
     """Serial runs (and the estimate, and the client's help while workers start) limit BLAS
     and OpenMP to one thread only while they compute, not for good."""
-    import os
-
-    from threadpoolctl import threadpool_info
-
     import sklearn.cluster  # noqa: F401  (its OpenMP runtime is loaded from the start)
 
-    before = {p["filepath"]: p["num_threads"] for p in threadpool_info()}
-    env = {v: os.environ.get(v) for v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
+    before, env = _client_threads()
     run_sweep(SMALL, tmp_path / "t.sqlite", executor="serial", quiet=True)
-    run_sweep(SMALL, tmp_path / "p.sqlite", executor="processes", workers=2, quiet=True)
-    after = {p["filepath"]: p["num_threads"] for p in threadpool_info()}
-    assert {f: after[f] for f in before} == before
-    assert {v: os.environ.get(v) for v in env} == env
+    after, env_after = _client_threads()
+    assert {f: after[f] for f in before} == before and env_after == env
+    # The run on worker processes (shared with the test above), between its own two readings.
+    rows, (before, env), (after, env_after) = processes_run
+    assert {f: after[f] for f in before} == before and env_after == env
     assert read_results(tmp_path / "t.sqlite").drop(columns=["selection_seconds", "simulation_seconds"]).equals(
-        read_results(tmp_path / "p.sqlite").drop(columns=["selection_seconds", "simulation_seconds"]))
+        rows.drop(columns=["selection_seconds", "simulation_seconds"]))
 
 
 def test_sweep_rows_carry_the_bodies_fields(tmp_path):
@@ -422,13 +437,15 @@ def _as_recorded(db):
     return df.sort_values(["repetition", "k", "method", "model"]).reset_index(drop=True)
 
 
-# By default each executor runs the record's six methods at half the ks (serial the odd k,
-# 2 worker processes the even k: every row of the record is checked once, at the cost of one
-# run); the whole preset under each executor is slow. Rows depend on (repetition, k, method,
-# model) only (seeds keyed by the task), so a subset of ks or methods gives the record's rows.
+# By default the record's six methods and both models on all ten networks at five of its nine
+# ks: serially k = 1 (huge random enumerates every set), 3 (it samples, ordering sets by their
+# Rayleigh bounds) and 9 (the largest, greedy's longest prefix), on 2 worker processes k = 2
+# and 6 (600 of the 1080 rows; the record's every row is checked by the slow cases, the whole
+# preset under each executor). Rows depend on (repetition, k, method, model) only (seeds keyed
+# by the task), so a subset of ks or methods gives the record's rows.
 @pytest.mark.parametrize("executor,workers,ks", [
-    ("serial", 1, [1, 3, 5, 7, 9]),
-    ("processes", 2, [2, 4, 6, 8]),
+    ("serial", 1, [1, 3, 9]),
+    ("processes", 2, [2, 6]),
     pytest.param("serial", 1, None, marks=pytest.mark.slow),
     pytest.param("processes", 2, None, marks=pytest.mark.slow),
 ])

@@ -2,8 +2,6 @@
 its handling of components, and its refusals."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -130,19 +128,23 @@ def test_refusals_are_one_line():
     assert set(OPTIONS) >= {"screen", "candidates", "rtol", "dense_max", "max_seconds"}
 
 
-def test_cli_select_and_refusals(tmp_path):
+def test_cli_select_and_refusals(tmp_path, capsys):
+    from leaderlab.cli import main
+
     net = paper_network(300, 0)
     path = tmp_path / "net.npz"
     ll.save_network(net, path)
-    run = [sys.executable, "-m", "leaderlab", "select", str(path), "--method", "fast_greedy", "--json"]
-    out = subprocess.run(run + ["-k", "3", "--option", "dense_max=32"], capture_output=True, text=True)
-    assert out.returncode == 0, out.stderr
-    assert json.loads(out.stdout)["leaders"] == np.sort(fast_greedy_order(net, 3, **SPARSE)).tolist()
+    run = ["select", str(path), "--method", "fast_greedy", "--json"]
+    code = main(run + ["-k", "3", "--option", "dense_max=32"])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    assert json.loads(out.out)["leaders"] == np.sort(fast_greedy_order(net, 3, **SPARSE)).tolist()
     for extra in (["-k", "300"], ["-k", "3", "--option", "max_seconds=1e-9", "--option", "dense_max=32"],
                   ["-k", "3", "--option", "screen=0"]):
-        bad = subprocess.run(run + extra, capture_output=True, text=True)
-        assert bad.returncode == 2, extra
-        assert bad.stderr.strip().count("\n") == 0 and "Traceback" not in bad.stderr, bad.stderr
+        code = main(run + extra)
+        err = capsys.readouterr().err
+        assert code == 2, extra
+        assert err.strip().count("\n") == 0 and "Traceback" not in err, err
 
 
 def test_sweep_rows_identical_with_any_number_of_workers(tmp_path):

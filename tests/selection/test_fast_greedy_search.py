@@ -2,8 +2,6 @@
 the time budget and what the result says about it."""
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -105,13 +103,14 @@ def test_budgets_are_reported_or_refused():
             huge_random(small, 2, max_seconds=bad)
 
 
-def test_cli_budget_too_small_exits_2(tmp_path):
+def test_cli_budget_too_small_exits_2(tmp_path, capsys):
+    from leaderlab.cli import main
+
     net = paper_network(2100, 7)
     path = tmp_path / "big.npz"
     ll.save_network(net, path)
     for method in ("huge_random", "local_search"):
-        out = subprocess.run([sys.executable, "-m", "leaderlab", "select", str(path), "-k", "3",
-                              "--method", method, "--option", "max_seconds=1e-9"],
-                             capture_output=True, text=True)
-        assert out.returncode == 2 and "max_seconds" in out.stderr
-        assert out.stderr.strip().count("\n") == 0 and "Traceback" not in out.stderr
+        code = main(["select", str(path), "-k", "3", "--method", method, "--option", "max_seconds=1e-9"])
+        err = capsys.readouterr().err
+        assert code == 2 and "max_seconds" in err
+        assert err.strip().count("\n") == 0 and "Traceback" not in err
