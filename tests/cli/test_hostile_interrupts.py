@@ -122,8 +122,14 @@ def test_reproduce_stops_on_the_first_ctrl_c_in_the_sweep(tmp_path):
     assert not alive, f"orphaned workers {[p.pid for p in alive]}"
 
 
-def test_reproduce_stops_on_the_first_ctrl_c_in_the_report(tmp_path):
-    # tiny: a sweep of seconds, then the report (figures for a few seconds more).
+def test_reproduce_stops_on_the_first_ctrl_c_in_the_report(tmp_path, tiny_sweep_db):
+    # The tiny preset's sweep already stored (tests/cli/conftest.py): reproduce resumes it (no
+    # task left), computes each method's distance from the optimum on its 2 worker processes,
+    # which must be gone by then, then the report (figures for a few seconds).
+    import shutil
+
+    (tmp_path / "out").mkdir()
+    shutil.copy(tiny_sweep_db, tmp_path / "out" / "results.sqlite")
     proc, log = _reproduce_until(tmp_path, "building the report", "--preset", "tiny")
     code, err, alive = _ctrl_c(proc, log, settle=0.5)
     assert code == 130 and "interrupted" in err and "Traceback" not in err, err[-2000:]

@@ -1,9 +1,6 @@
 """Messages that named the wrong thing, and work without a bound (issue 27): each refused before
 any work, in one line naming the option, the value and what is allowed."""
 
-import subprocess
-import sys
-
 import pytest
 
 import leaderlab as ll
@@ -17,11 +14,11 @@ def run(capsys, *argv):
 
 
 @pytest.fixture(scope="module")
-def tiny(tmp_path_factory):
-    from leaderlab.experiments._presets import preset
+def tiny(tmp_path_factory, tiny_sweep_db):
+    import shutil
 
     d = tmp_path_factory.mktemp("msg")
-    ll.run_sweep(preset("tiny"), d / "r.sqlite", executor="serial", quiet=True)
+    shutil.copy(tiny_sweep_db, d / "r.sqlite")  # the tiny preset's sweep (tests/cli/conftest.py)
     ll.save_network(ll.random_geometric_network(30, seed=1), d / "net.npz")
     return d
 
@@ -54,12 +51,12 @@ def test_animate_refuses_before_any_work(tiny, capsys, argv, words):
     assert "animating" not in err and not (tiny / "a.gif").exists(), err
 
 
-def test_report_says_why_there_is_no_bodies_section(tiny, tmp_path):
-    out = subprocess.run([sys.executable, "-m", "leaderlab", "report", str(tiny / "r.sqlite"), "--out",
-                          str(tmp_path / "rep"), "--no-network", "--formats", "png"],
-                         capture_output=True, text=True)
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert "no section 'With bodies'" in out.stderr and "--bodies DB" in out.stderr, out.stderr
+def test_report_says_why_there_is_no_bodies_section(tiny_report):
+    # `leaderlab report DB --out DIR --no-network --formats png` of the tiny preset's database
+    # (tests/cli/conftest.py: run once, shared with tests/cli/test_report_cli.py)
+    code, _, err, _ = tiny_report
+    assert code == 0, err[-2000:]
+    assert "no section 'With bodies'" in err and "--bodies DB" in err, err
 
 
 def test_no_numpy_warnings_with_a_huge_error_or_coincident_positions():

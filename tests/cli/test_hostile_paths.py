@@ -74,12 +74,11 @@ def test_a_fifo_or_device_as_network_or_database_is_named(tmp_path, capsys, kind
 
 
 @pytest.fixture(scope="module")
-def db(tmp_path_factory):
-    from leaderlab.experiments._presets import preset
+def db(tmp_path_factory, tiny_sweep_db):
+    import shutil
 
     d = tmp_path_factory.mktemp("paths")
-
-    ll.run_sweep(preset("tiny"), d / "r.sqlite", executor="serial", quiet=True)
+    shutil.copy(tiny_sweep_db, d / "r.sqlite")  # the tiny preset's sweep (tests/cli/conftest.py)
     return d / "r.sqlite"
 
 

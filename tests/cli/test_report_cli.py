@@ -10,13 +10,7 @@ from leaderlab.cli import main
 PIL = pytest.importorskip("PIL.Image")
 
 
-@pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-    pytest.importorskip("leaderlab.selection")
-    out = tmp_path_factory.mktemp("tiny")
-    code = main(["reproduce", "--preset", "tiny", "--out", str(out), "--executor", "serial", "--quiet"])
-    assert code == 0
-    return out
+# tiny_run (the reproduction) and tiny_report (a report of its database): tests/cli/conftest.py
 
 
 def test_reproduce_writes_db_figures_and_report(tiny_run, capsys):
@@ -38,18 +32,19 @@ def test_reproduce_writes_db_figures_and_report(tiny_run, capsys):
     assert md.count("### Claim") == 6
 
 
-def test_reproduce_again_resumes_and_report_from_db(tiny_run, tmp_path, capsys):
+def test_reproduce_again_resumes_and_report_from_db(tiny_run, tiny_report):
     from leaderlab.experiments._presets import preset
     from leaderlab.experiments._sweep import run_sweep
 
     db = tiny_run / "results.sqlite"
     # reproduce hands this database to the engine again: nothing is recomputed
     assert run_sweep(preset("tiny"), db, executor="serial", quiet=True)["tasks_computed"] == 0
-    assert main(["report", str(db), "--out", str(tmp_path / "again"), "--formats", "png", "--no-network"]) == 0
-    text = capsys.readouterr().out
+    # `leaderlab report DB --out again --formats png --no-network` (run once, shared)
+    code, text, _, again = tiny_report
+    assert code == 0
     assert "claim 1:" in text and "report.html" in text
-    assert (tmp_path / "again" / "report.html").exists()
-    assert (tmp_path / "again" / "fig1a.png").exists() and not (tmp_path / "again" / "fig1a.svg").exists()
+    assert (again / "report.html").exists()
+    assert (again / "fig1a.png").exists() and not (again / "fig1a.svg").exists()
 
 
 def test_animate_with_method(tmp_path, capsys):
@@ -100,7 +95,8 @@ def test_report_with_a_bodies_database_and_animate_bodies(tiny_run, tmp_path, ca
     bodies = tmp_path / "bodies.sqlite"
     run_sweep(cfg, bodies, executor="serial", quiet=True)
     out = tmp_path / "rep"
-    assert main(["report", str(db), "--out", str(out), "--no-network", "--bodies", str(bodies)]) == 0
+    assert main(["report", str(db), "--out", str(out), "--no-network", "--formats", "png", "--bodies",
+                 str(bodies)]) == 0
     text = capsys.readouterr().out
     assert "claim 1 with bodies:" in text and "claim 3 with bodies:" in text
     md = (out / "report.md").read_text()

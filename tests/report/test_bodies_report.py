@@ -102,7 +102,7 @@ def test_claims_with_bodies_follow_the_settle_times():
 def test_report_has_the_bodies_section_and_figures(tmp_path):
     df = _bodies_results({"random": 50.0, "max_degree": 20.0, "average_degree": 51.0, "kmeans": 90.0,
                           "greedy": 52.0})
-    res = write_report(df, tmp_path, run_info={"config": {}}, network=False)
+    res = write_report(df, tmp_path, run_info={"config": {}}, network=False, formats=("png",))
     md = (tmp_path / "report.md").read_text()
     assert "## With bodies" in md and "changes: holds for points, does not hold with bodies" in md
     figs = {f.name: f for f in res["figures"]}
@@ -159,7 +159,7 @@ def test_every_body_model_is_checked_and_a_changed_verdict_depends_on_pushing(tm
     avoided = {n: b.status for n, _, _, b in bodies_claims(df, body=roles[1])}
     assert pushed == {1: "does not hold", 2: "holds", 3: "does not hold"}
     assert avoided == {1: "holds", 2: "holds", 3: "holds"}
-    write_report(df, tmp_path, run_info={"config": {}}, network=False)
+    write_report(df, tmp_path, run_info={"config": {}}, network=False, formats=("png",))
     md = (tmp_path / "report.md").read_text()
     assert md.count("`physical_avoid`: holds (depends on how hard a stalled robot pushes)") == 2
     assert md.count("the same with `physical_avoid`") == 1
@@ -202,7 +202,7 @@ def test_each_models_reading_and_the_networks_that_would_decide_it(tmp_path):
     push = {"random": 50.0, "max_degree": 80.0, "average_degree": 51.0, "kmeans": 45.0, "greedy": 45.5}
     avoid = {"random": 80.0, "max_degree": 120.0, "average_degree": 81.0, "kmeans": 60.0, "greedy": 82.0}
     df = _with_avoidance(push, avoid)
-    write_report(df, tmp_path, run_info={"config": {}}, network=False)
+    write_report(df, tmp_path, run_info={"config": {}}, network=False, formats=("png",))
     md = (tmp_path / "report.md").read_text()
     rows = [line for line in md.splitlines() if line.startswith("| 1 | `") or line.startswith("| 2 | `")
             or line.startswith("| 3 | `")]
