@@ -84,11 +84,14 @@ def processes_run(tmp_path_factory):
     """SMALL on 2 worker processes, once for the tests that need such a run (worker start-up
     is most of its cost): its rows, and the client's thread settings just before and after."""
     import sklearn.cluster  # noqa: F401  (its OpenMP runtime is loaded from the start)
+    from threadpoolctl import threadpool_limits
 
     path = tmp_path_factory.mktemp("processes") / "p.sqlite"
-    before = _client_threads()
-    run_sweep(SMALL, path, executor="processes", workers=2, quiet=True)
-    return read_results(path), before, _client_threads()
+    with threadpool_limits(limits=2, user_api="blas"):  # a count a leaked limit would change
+        before = _client_threads()
+        run_sweep(SMALL, path, executor="processes", workers=2, quiet=True)
+        after = _client_threads()
+    return read_results(path), before, after
 
 
 def test_processes_and_local_dask_cluster_give_identical_rows(reference, processes_run, tmp_path):
@@ -392,7 +395,7 @@ def test_progress_bar_only_on_a_terminal():
     assert format_duration(3725) == "1h 02m" and format_duration(75) == "1m 15s"
 
 
-def test_client_thread_settings_are_left_as_they_were(tmp_path, processes_run):
+def test_client_thread_settings_are_left_as_they_were(tmp_path, processes_run, two_blas_threads):
     """Serial runs (and the estimate, and the client's help while workers start) limit BLAS
     and OpenMP to one thread only while they compute, not for good."""
     import sklearn.cluster  # noqa: F401  (its OpenMP runtime is loaded from the start)
