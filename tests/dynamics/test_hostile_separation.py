@@ -161,20 +161,22 @@ def test_a_crowd_moves_and_its_neighbours_do_not():
     assert spread_crowds(one_less.copy(), movable[:-1], 0.037) == 0
 
 
-def test_a_crowd_on_one_point_runs_and_a_too_small_arena_stays_impossible():
+# 100 on one point with random headings still separate by pushing: no crowd; 150 are one. The
+# too small arena costs the separation's 10,000 rounds (about 1 s per 30 robots here): 300 are slow.
+@pytest.mark.parametrize("n", [150, pytest.param(300, marks=pytest.mark.slow)])
+def test_a_crowd_on_one_point_runs_and_a_too_small_arena_stays_impossible(n):
     import leaderlab as ll
 
-    n = 300  # 100 on one point with random headings still separate by pushing: no crowd
     net = ll.random_geometric_network(n, side=1.0, radius=0.3, seed=4)
     r = ll.simulate(net, [0], model="physical", initial=np.full((n, 2), 0.5), max_steps=0, seed=1)
-    # spread: the limit of 300 robots on one point cannot hold bodies (infeasible), but the
+    # spread: the limit of n robots on one point cannot hold bodies (infeasible), but the
     # start can (not impossible); the leader stays
     assert r.status == "infeasible" and r.info["crowd_at_start"] == n
     assert r.info["separation_rounds"] == 0 and r.info["max_overlap"] == 0.0
     assert r.info["initial_shift"] > 0.5 and r.info["leaders_moved_at_start"] is False
     small = ll.simulate(net, [0], model="physical", initial=np.full((n, 2), 0.5), max_steps=0, seed=1,
                         arena=[0.3, 0.3, 0.7, 0.7])
-    assert small.status == "impossible" and "cannot hold 300 bodies" in small.reason
+    assert small.status == "impossible" and f"cannot hold {n} bodies" in small.reason
     fits = ll.simulate(net, [0], model="physical", initial=np.full((n, 2), 1.5), max_steps=0, seed=1,
                        arena=[0.0, 0.0, 3.0, 3.0])
     assert fits.status == "infeasible" and fits.info["crowd_at_start"] == n
