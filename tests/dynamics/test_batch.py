@@ -102,7 +102,10 @@ def test_kernel_outputs_directly_against_linear_loop():
             follower[r, p.followers] = True
         out = (np.zeros(R, np.int64), np.zeros(R, bool), np.zeros(R), np.zeros((R, 25, 2)))
         lap = net.laplacian
-        K.linear_batch(lap.indptr.astype(np.int64), lap.indices.astype(np.int64), lap.data,
+        # The Laplacian's arrays as _stepping passes them (read-only, as the network holds them):
+        # the specialisation the library compiles, not a second one for writable copies.
+        K.linear_batch(np.ascontiguousarray(lap.indptr, dtype=np.int64),
+                       np.ascontiguousarray(lap.indices, dtype=np.int64), lap.data,
                        np.repeat(x0[None], R, axis=0), np.stack([p.limit_full for p in probs]),
                        follower, np.arange(R)[::-1].copy(), 2e-3, 1e-7, False, 30000, mode, vmax, *out)
         for r, p in enumerate(probs):

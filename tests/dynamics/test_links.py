@@ -15,7 +15,10 @@ EMPTY = (np.zeros(1, np.int64), np.zeros(0, np.int64))
 
 
 def _csr(a):
-    return a.indptr.astype(np.int64), a.indices.astype(np.int64), a.data.astype(np.float64)
+    # As dynamics/_links.py passes a network's arrays (read-only, as the network holds them): the
+    # kernels' specialisation the library compiles, not a second one for writable copies.
+    return (np.ascontiguousarray(a.indptr, dtype=np.int64), np.ascontiguousarray(a.indices, dtype=np.int64),
+            np.ascontiguousarray(a.data, dtype=np.float64))
 
 
 def _links_at(x, radius, old, base, key, hysteresis=0.0):
@@ -220,7 +223,7 @@ def test_kernel_against_the_plain_numpy_loop(seed):
 
 
 def test_hysteresis_flips_an_oscillating_link_once():
-    base = _csr(sp.csr_array((2, 2)))
+    base = _csr(ll.Network(sp.csr_array((2, 2))).weights)
     flips = {}
     for h in (0.0, 0.2):
         old, state, n_flips = None, None, 0
