@@ -163,6 +163,10 @@ def test_band_of_degenerate_and_missing_comparisons():
     assert (band.low[0], band.high[0]) == (1.0, 1.0)
     assert band.low[1] == pytest.approx(2.0) and band.high[1] == pytest.approx(2.0)
     assert np.isnan(band.low[2]) and band.low[3] < 1.1 < band.high[3]
+    # One network is always "x = r y exactly" and says nothing: the band is unbounded, not the
+    # point it would otherwise collapse to.
+    one = max_t_band([(y[:1] * 1.01, y[:1], np.array([0])), (y, y, None)], flips)
+    assert (one.low[0], one.high[0]) == (0.0, np.inf) and (one.low[1], one.high[1]) == (1.0, 1.0)
     # A comparison on a subset of the networks uses those networks' flips: the same as a study of
     # those networks alone.
     cols = np.arange(2, 10)

@@ -311,8 +311,8 @@ def max_t_band(pairs, flips, *, level=0.95):
     -------
     Band
         Comparison ``j``'s band is every ratio ``r >= 0`` with ``|sum(x - r y)| <= q ||x - r y||``:
-        ``[r, r]`` when ``x = r y`` exactly, ``[0, inf)`` when unbounded (``sum(y)`` not away
-        from 0 at this level), NaN without pairs.
+        ``[r, r]`` when ``x = r y`` exactly on two or more pairs, ``[0, inf)`` when unbounded
+        (``sum(y)`` not away from 0 at this level, or a single pair), NaN without pairs.
 
     Examples
     --------
@@ -342,7 +342,8 @@ def max_t_band(pairs, flips, *, level=0.95):
         cols = np.arange(n_net) if cols is None else np.asarray(cols, dtype=np.intp)
         sx, sy = float(x.sum()), float(y.sum())
         stats[j] = (x.size, sx, sy, float(x @ x), float(y @ y), float(x @ y))
-        if sy <= 0:
+        if sy <= 0 or x.size < 2:
+            # One pair is always "x = r y exactly": it says nothing about the ratio of means.
             continue
         e = x - (sx / sy) * y
         norm = float(np.sqrt(e @ e))
@@ -359,7 +360,9 @@ def max_t_band(pairs, flips, *, level=0.95):
         n, sx, sy, sxx, syy, sxy = stats[j]
         if not np.isfinite(n):
             continue
-        if not live[j]:
+        if n < 2:
+            low[j], high[j] = 0.0, math.inf
+        elif not live[j]:
             low[j] = high[j] = sx / sy if sy > 0 else math.nan
         else:
             low[j], high[j] = _tau_set(sx, sy, sxx, syy, sxy, q)
