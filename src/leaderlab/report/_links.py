@@ -140,7 +140,8 @@ def links_figure(results, run_info, out_dir, formats=("png", "svg"), *, model="s
     rec.caption = (f"lambda_min(L_FF(t)) of the network as it changes along the run ({model}: radius "
                    f"{options.get('link_radius')} m, hysteresis {options.get('hysteresis', 0.0)} m), repetition "
                    f"{int(rows['repetition'].iloc[0])}'s network, each method's leaders for k = {k}; a step "
-                   "at every sample (the first change, then at most every 100 steps while the links change).")
+                   "at every sample (t = 0, the first change, a log-spaced time grid of 20 samples a decade from 1 ms "
+                   "where the links differ from the last sample, and the final network).")
     return rec
 
 
