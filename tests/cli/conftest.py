@@ -1,6 +1,6 @@
 """What several command-line test modules read, computed once per test session: the tiny preset's
-sweep, its reproduction (``leaderlab reproduce --preset tiny``) and a ``leaderlab report`` of that
-reproduction's database. A test that writes into one of these databases takes a copy."""
+sweep, a ``leaderlab report`` of it, and its reproduction (``leaderlab reproduce --preset tiny``).
+A test that writes into one of these databases takes a copy."""
 
 import contextlib
 import io
@@ -32,14 +32,13 @@ def tiny_run(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def tiny_report(tiny_run, tmp_path_factory):
-    """``leaderlab report DB --formats png --no-network`` of the tiny reproduction's database, run
-    once: ``(status, stdout, stderr, the report's directory)``."""
+def tiny_report(tiny_sweep_db, tmp_path_factory):
+    """``leaderlab report DB --out DIR --formats png --no-network`` of the tiny preset's sweep, run
+    once: ``(status, stdout, stderr, DIR)``."""
     from leaderlab.cli import main
 
     out = tmp_path_factory.mktemp("tiny-report") / "again"
     stdout, stderr = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-        code = main(["report", str(tiny_run / "results.sqlite"), "--out", str(out), "--formats", "png",
-                     "--no-network"])
+        code = main(["report", str(tiny_sweep_db), "--out", str(out), "--formats", "png", "--no-network"])
     return code, stdout.getvalue(), stderr.getvalue(), out

@@ -52,7 +52,7 @@ def test_animate_refuses_before_any_work(tiny, capsys, argv, words):
 
 
 def test_report_says_why_there_is_no_bodies_section(tiny_report):
-    # `leaderlab report DB --out DIR --no-network --formats png` of the tiny preset's database
+    # `leaderlab report DB --out DIR --no-network --formats png` of the tiny preset's sweep
     # (tests/cli/conftest.py: run once, shared with tests/cli/test_report_cli.py)
     code, _, err, _ = tiny_report
     assert code == 0, err[-2000:]

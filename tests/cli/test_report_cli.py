@@ -10,7 +10,7 @@ from leaderlab.cli import main
 PIL = pytest.importorskip("PIL.Image")
 
 
-# tiny_run (the reproduction) and tiny_report (a report of its database): tests/cli/conftest.py
+# tiny_run (the reproduction) and tiny_report (a report of the tiny sweep): tests/cli/conftest.py
 
 
 def test_reproduce_writes_db_figures_and_report(tiny_run, capsys):
@@ -39,7 +39,8 @@ def test_reproduce_again_resumes_and_report_from_db(tiny_run, tiny_report):
     db = tiny_run / "results.sqlite"
     # reproduce hands this database to the engine again: nothing is recomputed
     assert run_sweep(preset("tiny"), db, executor="serial", quiet=True)["tasks_computed"] == 0
-    # `leaderlab report DB --out again --formats png --no-network` (run once, shared)
+    # `leaderlab report DB --out again --formats png --no-network` of the same sweep's rows (the
+    # tiny preset's, run once and shared: tests/cli/conftest.py)
     code, text, _, again = tiny_report
     assert code == 0
     assert "claim 1:" in text and "report.html" in text
