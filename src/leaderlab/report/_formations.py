@@ -67,7 +67,6 @@ def build_formation_figures(results, out_dir, *, formats=("png", "svg")):
     axes = np.atleast_1d(fig.subplots(1, len(models)))
     for ax, model in zip(axes, models):
         plot.plot_metric_vs_k(summary, "time", methods, model=model, ax=ax, title=f"{model}: time to the goal")
-        ax.yaxis.set_tick_params(labelleft=True)
         if ax is not axes[-1] and ax.get_legend() is not None:
             ax.get_legend().remove()
     records = [FigureRecord(
